@@ -1,0 +1,6 @@
+file(GLOB PCL_FUSER_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+foreach(src ${PCL_FUSER_BENCH_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(bench_${name} ${src})
+  target_link_libraries(bench_${name} PRIVATE pcl_fuser nlohmann_json::nlohmann_json)
+endforeach()

@@ -1,0 +1,18 @@
+find_package(Python3 REQUIRED COMPONENTS Interpreter Development)
+find_package(pybind11 CONFIG REQUIRED)
+file(GLOB PCL_FUSER_PY_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(PCL_FUSER_PY_SOURCES)
+  pybind11_add_module(_pcl_fuser ${PCL_FUSER_PY_SOURCES})
+  target_link_libraries(_pcl_fuser PRIVATE pcl_fuser)
+  set_target_properties(_pcl_fuser PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/pcl_fuser)
+  # The pure-Python part of the package sits beside the extension in build/python/pcl_fuser.
+  file(GLOB PCL_FUSER_PY_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/pcl_fuser/*)
+  foreach(f ${PCL_FUSER_PY_FILES})
+    get_filename_component(fn ${f} NAME)
+    configure_file(${f} ${CMAKE_BINARY_DIR}/python/pcl_fuser/${fn} COPYONLY)
+  endforeach()
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import sysconfig; print(sysconfig.get_path('platlib', vars={'platbase': '', 'base': ''}).lstrip('/'))"
+    OUTPUT_VARIABLE PCL_FUSER_PY_SITE OUTPUT_STRIP_TRAILING_WHITESPACE)
+  install(TARGETS _pcl_fuser LIBRARY DESTINATION ${PCL_FUSER_PY_SITE}/pcl_fuser)
+  install(FILES ${PCL_FUSER_PY_FILES} DESTINATION ${PCL_FUSER_PY_SITE}/pcl_fuser)
+endif()
