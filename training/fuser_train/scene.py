@@ -1,0 +1,440 @@
+"""Synthetic indoor scenes built from analytic primitives (boxes, yawed boxes, vertical cylinders).
+
+A scene is one to three rooms (rectangles or L-shapes, joined by doors) on a 5 cm grid:
+walls are boxes along the room boundaries, split around door and window openings, with
+floor/ceiling slabs and furniture-like solids (cabinets, tables, chairs, shelves, sofas,
+bins, lamps, pillars, clutter on top surfaces, pictures and radiators on the walls).
+World frame: z up, floor at z = 0.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+CELL = 0.05        # layout grid (m)
+WALL_T = 0.10      # wall thickness (m)
+
+
+@dataclass
+class Scene:
+    box_center: np.ndarray   # (B, 3)
+    box_half: np.ndarray     # (B, 3) half extents in the box frame
+    box_yaw: np.ndarray      # (B,) rotation about z
+    box_dropout: np.ndarray  # (B,) extra per-surface dropout probability (dark/shiny material)
+    cyl: np.ndarray          # (C, 5): cx, cy, radius, z0, z1
+    cyl_dropout: np.ndarray  # (C,)
+    height: float            # ceiling height
+    origin: np.ndarray       # (2,) world xy of grid cell (0, 0) corner
+    room_id: np.ndarray      # (nx, ny) int, -1 outside
+    blocked: np.ndarray      # (nx, ny) bool: wall or furniture footprint (walking obstacle)
+    layout: str
+
+
+class _Builder:
+    def __init__(self):
+        self.boxes, self.cyls = [], []
+
+    def box(self, center, half, yaw=0.0, dropout=0.0):
+        self.boxes.append((*center, *half, yaw, dropout))
+
+    def cyl(self, cx, cy, r, z0, z1, dropout=0.0):
+        self.cyls.append((cx, cy, r, z0, z1, dropout))
+
+
+def _snap(v):
+    return np.round(np.asarray(v) / CELL) * CELL
+
+
+def _make_rects(rng, layout):
+    """Return list of (x0, y0, x1, y1, room) rectangles on the grid, in metres."""
+    u = rng.uniform
+    if layout == "rect":
+        w = u(3.0, 10.0)
+        d = u(max(3.0, w / 3), min(10.0, w * 3))
+        return [(0, 0, w, d, 0)]
+    if layout == "L":
+        w, d = u(4.0, 10.0), u(4.0, 10.0)
+        cw, cd = u(0.3, 0.6) * w, u(0.3, 0.6) * d
+        return [(0, 0, w, d - cd, 0), (0, d - cd, w - cw, d, 0)]
+    if layout in ("two_rooms", "three_rooms"):
+        w1, d1 = u(3.0, 7.0), u(3.0, 7.0)
+        w2, d2 = u(3.0, 7.0), u(3.0, 7.0)
+        y0 = u(max(-d2 + 1.6, -2.0), d1 - 1.6)
+        rects = [(0, 0, w1, d1, 0), (w1, y0, w1 + w2, y0 + d2, 1)]
+        if layout == "three_rooms":
+            # third room north of room 0 or room 1, sharing >= 1.6 m of wall
+            base = rects[int(rng.integers(0, 2))]
+            w3, d3 = u(3.0, 6.0), u(3.0, 5.0)
+            lo, hi = base[0] - w3 + 1.6, base[2] - 1.6
+            x0 = u(lo, hi)
+            top = max(r[3] for r in rects if r[0] < x0 + w3 and r[2] > x0)
+            if top - base[3] > 1e-6:  # the other room sticks out above: put room 3 on the top
+                base_top = top
+            else:
+                base_top = base[3]
+            rects.append((x0, base_top, x0 + w3, base_top + d3, 2))
+        return rects
+    raise ValueError(f"unknown layout '{layout}' (rect, L, two_rooms, three_rooms)")
+
+
+def _rasterise(rects):
+    rects = [(*_snap(r[:4]), r[4]) for r in rects]
+    xs = [v for r in rects for v in (r[0], r[2])]
+    ys = [v for r in rects for v in (r[1], r[3])]
+    origin = np.array([min(xs) - 1.0, min(ys) - 1.0])
+    nx = int(round((max(xs) - origin[0] + 1.0) / CELL))
+    ny = int(round((max(ys) - origin[1] + 1.0) / CELL))
+    grid = np.full((nx, ny), -1, dtype=np.int32)
+    for x0, y0, x1, y1, rid in rects:
+        i0, i1 = int(round((x0 - origin[0]) / CELL)), int(round((x1 - origin[0]) / CELL))
+        j0, j1 = int(round((y0 - origin[1]) / CELL)), int(round((y1 - origin[1]) / CELL))
+        region = grid[i0:i1, j0:j1]
+        region[region < 0] = rid  # earlier rooms keep overlapping cells
+    return rects, origin, grid
+
+
+def _boundary_segments(grid):
+    """Wall segments between cells of different room id: (axis, line, s0, s1, id_a, id_b) in cells.
+
+    axis 0: wall at x-line ``line`` spanning y cells [s0, s1); axis 1: y-line, x cells."""
+    segs = []
+    for axis in (0, 1):
+        g = grid if axis == 0 else grid.T
+        a, b = g[:-1], g[1:]
+        diff = a != b
+        for line in np.nonzero(diff.any(axis=1))[0]:
+            pair = np.where(diff[line], np.minimum(a[line], b[line]) * 1000 + np.maximum(a[line], b[line]), -10**9)
+            change = np.nonzero(np.diff(pair) != 0)[0] + 1
+            starts = np.concatenate([[0], change])
+            ends = np.concatenate([change, [len(pair)]])
+            for s0, s1 in zip(starts, ends):
+                if pair[s0] == -10**9:
+                    continue
+                segs.append((axis, int(line) + 1, int(s0), int(s1), int(a[line, s0]), int(b[line, s0])))
+    return segs
+
+
+def _openings(rng, length, internal, height):
+    """Openings along a wall of ``length`` m: list of (s0, s1, z_bottom, z_top)."""
+    out = []
+
+    def place(width, zb, zt):
+        if length - 0.3 < width:
+            return
+        for _ in range(10):
+            s0 = rng.uniform(0.15, length - 0.15 - width)
+            if all(s0 + width + 0.2 < o[0] or s0 > o[1] + 0.2 for o in out):
+                out.append((s0, s0 + width, zb, zt))
+                return
+
+    if internal:
+        place(rng.uniform(0.9, 1.2), 0.0, min(rng.uniform(2.0, 2.2), height - 0.1))
+        if length > 4.0 and rng.random() < 0.25:
+            place(rng.uniform(0.9, 2.0), 0.0, min(rng.uniform(2.0, 2.3), height - 0.1))
+        return out
+    if length > 1.6 and rng.random() < 0.12:
+        place(rng.uniform(0.85, 1.0), 0.0, min(rng.uniform(2.0, 2.2), height - 0.1))
+    for _ in range(int(rng.integers(0, 1 + int(length / 2.5)))):
+        if rng.random() < 0.6:
+            top = min(rng.uniform(1.9, 2.4), height - 0.15)
+            place(rng.uniform(0.6, min(2.2, max(0.7, length - 0.6))), rng.uniform(0.6, 1.0), top)
+    return out
+
+
+def _add_walls(rng, b, grid, origin, height, reserved):
+    segs = _boundary_segments(grid)
+    door_cells = []
+    walls = []  # (axis, fixed, s0, s1) in metres, for wall-mounted items
+    for axis, line, c0, c1, ida, idb in segs:
+        fixed = origin[axis] + line * CELL
+        s_lo = origin[1 - axis] + c0 * CELL
+        length = (c1 - c0) * CELL
+        internal = ida >= 0 and idb >= 0
+        holes = sorted(_openings(rng, length, internal, height))
+        # solid pieces along the wall, walls extended by half a thickness to close corners
+        cuts = [(-WALL_T / 2, 0.0, height)]
+        edges = [-WALL_T / 2]
+        for h0, h1, zb, zt in holes:
+            edges += [h0, h1]
+        edges.append(length + WALL_T / 2)
+        pieces = []
+        for k in range(0, len(edges), 2):
+            pieces.append((edges[k], edges[k + 1], 0.0, height))
+        for h0, h1, zb, zt in holes:
+            if zb > 0:
+                pieces.append((h0, h1, 0.0, zb))
+            pieces.append((h0, h1, zt, height))
+            if zb == 0.0:
+                door_cells.append((axis, fixed, s_lo + (h0 + h1) / 2, h1 - h0))
+        del cuts
+        for p0, p1, z0, z1 in pieces:
+            if p1 - p0 < 1e-6 or z1 - z0 < 1e-6:
+                continue
+            mid = s_lo + (p0 + p1) / 2
+            center = [fixed, mid, (z0 + z1) / 2] if axis == 0 else [mid, fixed, (z0 + z1) / 2]
+            half = [WALL_T / 2, (p1 - p0) / 2, (z1 - z0) / 2] if axis == 0 else \
+                [(p1 - p0) / 2, WALL_T / 2, (z1 - z0) / 2]
+            b.box(center, half)
+        walls.append((axis, fixed, s_lo, s_lo + length, ida, idb, holes))
+    # keep a walking corridor through every door
+    for axis, fixed, mid, width in door_cells:
+        _mark_rect(reserved, origin, axis, fixed, mid, depth=1.0, width=width + 0.3)
+    return walls
+
+
+def _mark_rect(mask, origin, axis, fixed, mid, depth, width):
+    if axis == 0:
+        x0, x1, y0, y1 = fixed - depth, fixed + depth, mid - width / 2, mid + width / 2
+    else:
+        x0, x1, y0, y1 = mid - width / 2, mid + width / 2, fixed - depth, fixed + depth
+    i0, i1 = [int(np.clip(np.floor((v - origin[0]) / CELL), 0, mask.shape[0])) for v in (x0, x1)]
+    j0, j1 = [int(np.clip(np.floor((v - origin[1]) / CELL), 0, mask.shape[1])) for v in (y0, y1)]
+    mask[i0:i1 + 1, j0:j1 + 1] = True
+
+
+def _footprint(origin, shape, x, y, yaw, hx, hy, margin):
+    """Boolean mask of grid cells whose centre lies in the yawed rectangle (+ margin)."""
+    r = np.hypot(hx, hy) + margin
+    i0 = max(0, int((x - r - origin[0]) / CELL)); i1 = min(shape[0], int((x + r - origin[0]) / CELL) + 2)
+    j0 = max(0, int((y - r - origin[1]) / CELL)); j1 = min(shape[1], int((y + r - origin[1]) / CELL) + 2)
+    if i0 >= i1 or j0 >= j1:
+        return None, None
+    cx = origin[0] + (np.arange(i0, i1) + 0.5) * CELL - x
+    cy = origin[1] + (np.arange(j0, j1) + 0.5) * CELL - y
+    c, s = np.cos(yaw), np.sin(yaw)
+    lx = c * cx[:, None] + s * cy[None, :]
+    ly = -s * cx[:, None] + c * cy[None, :]
+    inside = (np.abs(lx) <= hx + margin) & (np.abs(ly) <= hy + margin)
+    return (slice(i0, i1), slice(j0, j1)), inside
+
+
+# ---------------------------------------------------------------- furniture in local frames
+# Each maker returns (parts, hx, hy, surfaces): parts are ('box', (cx, cy, cz), (hx, hy, hz), yaw)
+# or ('cyl', (cx, cy), r, z0, z1); local -y is the back (placed against walls);
+# surfaces are (cx, cy, z, hx, hy) rectangles that can carry clutter.
+
+def _cabinet(rng, height):
+    hx, hy, h = rng.uniform(0.2, 1.0), rng.uniform(0.2, 0.45), rng.uniform(0.4, min(2.1, height - 0.2))
+    parts = [("box", (0, 0, h / 2), (hx, hy, h / 2), 0.0)]
+    if rng.random() < 0.5:  # plinth recess + doors gap make the front less flat
+        parts = [("box", (0, -0.02, 0.05), (hx - 0.02, hy - 0.04, 0.05), 0.0),
+                 ("box", (0, 0, (h + 0.1) / 2), (hx, hy, (h - 0.1) / 2), 0.0)]
+    return parts, hx, hy, [(0, 0, h, hx, hy)] if h < 1.6 else []
+
+
+def _table(rng, height):
+    hx, hy = rng.uniform(0.35, 1.0), rng.uniform(0.3, 0.55)
+    h, top, leg = rng.uniform(0.68, 0.78), rng.uniform(0.02, 0.05), rng.uniform(0.02, 0.035)
+    parts = [("box", (0, 0, h - top / 2), (hx, hy, top / 2), 0.0)]
+    if rng.random() < 0.2:
+        parts.append(("cyl", (0, 0), rng.uniform(0.04, 0.08), 0.0, h - top))
+    else:
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                parts.append(("box", (sx * (hx - leg - 0.03), sy * (hy - leg - 0.03), (h - top) / 2),
+                              (leg, leg, (h - top) / 2), 0.0))
+    return parts, hx, hy, [(0, 0, h, hx, hy)]
+
+
+def _chair(rng, height):
+    hs, seat_h, leg = rng.uniform(0.2, 0.26), rng.uniform(0.42, 0.5), rng.uniform(0.012, 0.025)
+    back_h = rng.uniform(0.35, 0.5)
+    parts = [("box", (0, 0, seat_h), (hs, hs, 0.025), 0.0),
+             ("box", (0, -hs + 0.02, seat_h + back_h / 2), (hs, 0.02, back_h / 2), rng.uniform(-0.2, 0.2) * 0)]
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            parts.append(("box", (sx * (hs - leg), sy * (hs - leg), (seat_h - 0.025) / 2),
+                          (leg, leg, (seat_h - 0.025) / 2), 0.0))
+    return parts, hs, hs, []
+
+
+def _shelf(rng, height):
+    hx, hy = rng.uniform(0.3, 0.8), rng.uniform(0.14, 0.22)
+    h, t = rng.uniform(0.9, min(2.2, height - 0.15)), 0.018
+    n = int(rng.integers(3, 7))
+    parts = [("box", (sx * (hx - t), 0, h / 2), (t, hy, h / 2), 0.0) for sx in (-1, 1)]
+    if rng.random() < 0.7:
+        parts.append(("box", (0, -hy + 0.005, h / 2), (hx, 0.005, h / 2), 0.0))
+    surfaces = []
+    for k in range(n):
+        z = 0.05 + k * (h - 0.05) / (n - 1)
+        parts.append(("box", (0, 0, z), (hx - 2 * t, hy, t), 0.0))
+        if k < n - 1:
+            surfaces.append((0, 0, z + t, hx - 2 * t, hy))
+    return parts, hx, hy, surfaces
+
+
+def _sofa(rng, height):
+    hx, hy = rng.uniform(0.7, 1.2), rng.uniform(0.4, 0.5)
+    seat, back, arm = rng.uniform(0.4, 0.48), rng.uniform(0.75, 0.95), rng.uniform(0.08, 0.15)
+    parts = [("box", (0, 0.05, seat / 2), (hx, hy - 0.05, seat / 2), 0.0),
+             ("box", (0, -hy + 0.1, back / 2), (hx, 0.1, back / 2), 0.0)]
+    for sx in (-1, 1):
+        parts.append(("box", (sx * (hx - arm), 0.05, (seat + 0.2) / 2), (arm, hy - 0.05, (seat + 0.2) / 2), 0.0))
+    return parts, hx, hy, []
+
+
+def _bed(rng, height):
+    hx, hy = rng.uniform(0.45, 0.9), rng.uniform(1.0, 1.05)
+    parts = [("box", (0, 0, 0.25), (hx, hy, 0.25), 0.0),
+             ("box", (0, -hy + 0.03, 0.5), (hx, 0.03, 0.5), 0.0),
+             ("box", (0, -hy + 0.3, 0.55), (hx * 0.7, 0.15, 0.05), 0.0)]
+    return parts, hx, hy, []
+
+
+def _bin(rng, height):
+    r, h = rng.uniform(0.1, 0.22), rng.uniform(0.25, 0.7)
+    return [("cyl", (0, 0), r, 0.0, h)], r, r, []
+
+
+def _lamp(rng, height):
+    h = rng.uniform(1.3, 1.8)
+    rs = rng.uniform(0.12, 0.25)
+    return [("cyl", (0, 0), rng.uniform(0.12, 0.18), 0.0, 0.03),
+            ("cyl", (0, 0), rng.uniform(0.01, 0.02), 0.03, h),
+            ("cyl", (0, 0), rs, h, h + rng.uniform(0.15, 0.3))], rs, rs, []
+
+
+def _pillar(rng, height):
+    if rng.random() < 0.5:
+        r = rng.uniform(0.12, 0.3)
+        return [("cyl", (0, 0), r, 0.0, height)], r, r, []
+    h = rng.uniform(0.15, 0.35)
+    return [("box", (0, 0, height / 2), (h, h, height / 2), 0.0)], h, h, []
+
+
+_MAKERS = [(_cabinet, 0.2, 0.8), (_table, 0.16, 0.2), (_chair, 0.12, 0.1), (_shelf, 0.14, 0.95),
+           (_sofa, 0.06, 0.9), (_bed, 0.04, 1.0), (_bin, 0.12, 0.6), (_lamp, 0.09, 0.5),
+           (_pillar, 0.04, 0.2)]
+
+
+def _place_item(rng, b, maker, p_wall, room_rects, origin, free, blocked, height):
+    parts, hx, hy, surfaces = maker(rng, height)
+    dark = rng.uniform(0.3, 0.9) if rng.random() < 0.12 else 0.0
+    for _ in range(25):
+        x0, y0, x1, y1, _rid = room_rects[int(rng.integers(0, len(room_rects)))]
+        if rng.random() < p_wall:
+            side = int(rng.integers(0, 4))
+            gap = WALL_T / 2 + 0.02 + hy
+            yaw = [np.pi / 2 * 0 + np.pi / 2 * 1 * 0, 0, 0, 0][0]
+            if side == 0:    # against y = y0 wall, back towards -y
+                x, y, yaw = rng.uniform(x0 + hx, x1 - hx), y0 + gap, 0.0
+            elif side == 1:  # y = y1, back towards +y
+                x, y, yaw = rng.uniform(x0 + hx, x1 - hx), y1 - gap, np.pi
+            elif side == 2:  # x = x0, back towards -x
+                x, y, yaw = x0 + gap, rng.uniform(y0 + hx, y1 - hx), -np.pi / 2
+            else:
+                x, y, yaw = x1 - gap, rng.uniform(y0 + hx, y1 - hx), np.pi / 2
+        else:
+            x, y = rng.uniform(x0 + 0.3, x1 - 0.3), rng.uniform(y0 + 0.3, y1 - 0.3)
+            yaw = rng.uniform(-np.pi, np.pi) if rng.random() < 0.6 else np.pi / 2 * int(rng.integers(0, 4))
+        if not np.isfinite(x + y):
+            continue
+        win, inside = _footprint(origin, free.shape, x, y, yaw, hx, hy, 0.03)
+        if win is None or not inside.any() or not free[win][inside].all():
+            continue
+        free[win] &= ~inside
+        blocked[win] |= inside
+        c, s = np.cos(yaw), np.sin(yaw)
+        for p in parts:
+            if p[0] == "box":
+                (lx, ly, lz), half, lyaw = p[1], p[2], p[3]
+                b.box((x + c * lx - s * ly, y + s * lx + c * ly, lz), half, yaw + lyaw, dark)
+            else:
+                (lx, ly), r, z0, z1 = p[1], p[2], p[3], p[4]
+                b.cyl(x + c * lx - s * ly, y + s * lx + c * ly, r, z0, z1, dark)
+        for (sx, sy, z, shx, shy) in surfaces:
+            _clutter(rng, b, x + c * sx - s * sy, y + s * sx + c * sy, z, shx, shy, yaw)
+        return True
+    return False
+
+
+def _clutter(rng, b, x, y, z, hx, hy, yaw):
+    """Small objects (boxes, books, cups) standing on a top surface."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    for _ in range(int(rng.integers(0, 5))):
+        if rng.random() < 0.7:
+            half = (rng.uniform(0.02, min(0.18, hx)), rng.uniform(0.02, min(0.15, hy)), rng.uniform(0.01, 0.14))
+            lx = rng.uniform(-hx + half[0], hx - half[0]) if hx > half[0] else 0.0
+            ly = rng.uniform(-hy + half[1], hy - half[1]) if hy > half[1] else 0.0
+            b.box((x + c * lx - s * ly, y + s * lx + c * ly, z + half[2]), half,
+                  yaw + (rng.uniform(-0.6, 0.6) if rng.random() < 0.5 else 0.0))
+        else:
+            r = rng.uniform(0.025, 0.07)
+            lx, ly = rng.uniform(-hx + r, hx - r) if hx > r else 0.0, rng.uniform(-hy + r, hy - r) if hy > r else 0.0
+            b.cyl(x + c * lx - s * ly, y + s * lx + c * ly, r, z, z + rng.uniform(0.06, 0.3))
+
+
+def _wall_items(rng, b, walls, origin, room_id, height):
+    """Pictures, radiators under windows, switches: thin boxes on the room side of walls."""
+    for axis, fixed, s0, s1, ida, idb, holes in walls:
+        length = s1 - s0
+        for side, rid in ((-1, ida), (1, idb)):
+            if rid < 0:
+                continue
+            face = fixed + side * WALL_T / 2
+            for h0, h1, zb, zt in holes:
+                if zb > 0.3 and rng.random() < 0.5:
+                    w = (h1 - h0) * rng.uniform(0.5, 0.9)
+                    _wall_box(b, axis, face, side, s0 + (h0 + h1) / 2, w, 0.12, 0.1, min(zb - 0.1, 0.7))
+            for _ in range(int(rng.integers(0, 1 + int(length / 3)))):
+                w, hgt = rng.uniform(0.25, 1.2), rng.uniform(0.2, 0.9)
+                mid = rng.uniform(s0 + w / 2 + 0.1, s1 - w / 2 - 0.1) if length > w + 0.3 else None
+                if mid is None or any(s0 + h0 - w / 2 - 0.1 < mid < s0 + h1 + w / 2 + 0.1 for h0, h1, _, _ in holes):
+                    continue
+                zc = rng.uniform(1.0, min(2.0, height - hgt / 2 - 0.1))
+                _wall_box(b, axis, face, side, mid, w, rng.uniform(0.01, 0.05), zc - hgt / 2, zc + hgt / 2)
+
+
+def _wall_box(b, axis, face, side, mid, width, depth, z0, z1):
+    if z1 <= z0:
+        return
+    off = face + side * depth / 2
+    if axis == 0:
+        b.box((off, mid, (z0 + z1) / 2), (depth / 2, width / 2, (z1 - z0) / 2))
+    else:
+        b.box((mid, off, (z0 + z1) / 2), (width / 2, depth / 2, (z1 - z0) / 2))
+
+
+def generate_scene(rng, layout=None, height=None, furniture_density=None):
+    """Random scene. ``layout`` in rect, L, two_rooms, three_rooms (random if None);
+    ``height`` ceiling (U(2.4, 3.2) if None); ``furniture_density`` items per m^2
+    (U(0.2, 0.45) if None)."""
+    if layout is None:
+        layout = ["rect", "L", "two_rooms", "three_rooms"][int(rng.choice(4, p=[0.35, 0.25, 0.25, 0.15]))]
+    height = float(rng.uniform(2.4, 3.2) if height is None else height)
+    density = float(rng.uniform(0.2, 0.45) if furniture_density is None else furniture_density)
+    rects, origin, grid = _rasterise(_make_rects(rng, layout))
+    b = _Builder()
+    for x0, y0, x1, y1, _ in rects:
+        b.box(((x0 + x1) / 2, (y0 + y1) / 2, -0.05), ((x1 - x0) / 2, (y1 - y0) / 2, 0.05))
+        b.box(((x0 + x1) / 2, (y0 + y1) / 2, height + 0.05), ((x1 - x0) / 2, (y1 - y0) / 2, 0.05))
+    reserved = np.zeros(grid.shape, dtype=bool)
+    walls = _add_walls(rng, b, grid, origin, height, reserved)
+    # cells next to walls are blocked for walking; free = room interior for furniture placement
+    inside = grid >= 0
+    near_wall = ~inside
+    for axis in (0, 1):
+        for sh in (1, -1):
+            near_wall = near_wall | (np.roll(grid, sh, axis=axis) != grid)
+    blocked = near_wall.copy()
+    free = inside & ~near_wall & ~reserved
+    _wall_items(rng, b, walls, origin, grid, height)
+    probs = np.array([m[1] for m in _MAKERS])
+    for rid in sorted(set(r[4] for r in rects)):
+        room_rects = [r for r in rects if r[4] == rid]
+        area = sum((r[2] - r[0]) * (r[3] - r[1]) for r in room_rects)
+        n_items = int(np.clip(round(area * density), 3, 30))
+        for _ in range(n_items):
+            k = int(rng.choice(len(_MAKERS), p=probs / probs.sum()))
+            maker, _, p_wall = _MAKERS[k]
+            _place_item(rng, b, maker, p_wall, room_rects, origin, free, blocked, height)
+        for _ in range(int(rng.integers(0, 3))):  # ceiling lamps
+            x0, y0, x1, y1, _ = room_rects[0]
+            r = rng.uniform(0.1, 0.3)
+            b.cyl(rng.uniform(x0 + 0.5, x1 - 0.5), rng.uniform(y0 + 0.5, y1 - 0.5), r,
+                  height - rng.uniform(0.05, 0.6), height)
+    boxes = np.array(b.boxes, dtype=np.float64).reshape(-1, 8)
+    cyls = np.array(b.cyls, dtype=np.float64).reshape(-1, 6)
+    return Scene(box_center=boxes[:, 0:3], box_half=boxes[:, 3:6], box_yaw=boxes[:, 6],
+                 box_dropout=boxes[:, 7], cyl=cyls[:, :5], cyl_dropout=cyls[:, 5], height=height,
+                 origin=origin, room_id=grid, blocked=blocked | ~inside, layout=layout)

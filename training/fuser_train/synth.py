@@ -1,0 +1,209 @@
+"""Synthetic indoor scan sequences with ground-truth poses (training data for FUSER).
+
+``generate_sequence(seed, num_scans, **settings)`` builds a random scene (scene.py), a
+hand-held camera trajectory (trajectory.py), picks ``num_scans`` frames by a sampling mode and
+renders each with a noisy depth-sensor model (sensor.py). Deterministic given the seed.
+
+Settings (all optional; ``None`` = randomised from the seed):
+  mode            'video' (consecutive frames of one clip), 'loop' (a closed circuit walked
+                  until the frames run out, so late frames revisit early views) or 'sparse'
+                  (frames spread over a long walk); random 0.5 / 0.3 / 0.2.
+  layout          'rect', 'L', 'two_rooms', 'three_rooms'.
+  height          ceiling height in m (U(2.4, 3.2)).
+  furniture_density  items per m^2 of floor (U(0.2, 0.45)).
+  stride          pixel subsampling of the 640x480 image (default 4 -> 160x120 rays).
+  max_range       sensor range limit in m (U(3.5, 5.0)).
+  noise_scale     multiplier of the Kinect axial noise model (U(0.8, 1.3)).
+  ideal           True: exact depth, no dropouts, no flying pixels (default False).
+  adjacent_overlap  (lo, hi) target view overlap of consecutive frames for video/loop
+                  (default (0.35, 0.85), estimated on coarse renders).
+  max_points      random subsample cap per scan (default None = keep all).
+  world_frame     'first' (world = camera frame of scan 0, default) or 'room' (z up, floor z=0).
+"""
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+from .data import Sequence, save_folder
+from .scene import generate_scene
+from .sensor import DepthSensor
+from .trajectory import DT, camera_trajectory
+
+MODES = ("video", "loop", "sparse")
+_CAND_EVERY = 3          # candidate frames every 3 trajectory samples (0.3 s)
+
+
+def _coarse_views(scene, poses, sensor, rng):
+    """Low-resolution ideal renders (world points + depth images) used to estimate overlap."""
+    coarse = DepthSensor(fx=sensor.fx / 8, fy=sensor.fy / 8, cx=sensor.cx / 8, cy=sensor.cy / 8,
+                         width=80, height=60, stride=4, min_range=sensor.min_range,
+                         max_range=sensor.max_range)
+    views = []
+    for T in poses:
+        pts = coarse.render(scene, T, rng, ideal=True)
+        views.append(pts.astype(np.float64) @ T[:3, :3].T + T[:3, 3])
+    return views, coarse
+
+
+def _visible_fraction(world_pts, T, cam, depth_world_pts):
+    """Fraction of ``world_pts`` that camera ``T`` sees (inside the image and range and not
+    hidden behind the surface it observes, approximated by its own coarse points)."""
+    if len(world_pts) == 0:
+        return 0.0
+    p = (world_pts - T[:3, 3]) @ T[:3, :3]
+    z = p[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = cam.fx * p[:, 0] / z + cam.cx
+        v = cam.fy * p[:, 1] / z + cam.cy
+    ok = (z > cam.min_range) & (z < cam.max_range) & (u >= 0) & (u < cam.width) & (v >= 0) & (v < cam.height)
+    if not ok.any():
+        return 0.0
+    # occlusion test against the other view's own depth at the same coarse pixel
+    q = (depth_world_pts - T[:3, 3]) @ T[:3, :3]
+    zq = q[:, 2]
+    uq = np.floor(cam.fx * q[:, 0] / zq + cam.cx).astype(int) // cam.stride
+    vq = np.floor(cam.fy * q[:, 1] / zq + cam.cy).astype(int) // cam.stride
+    gw, gh = cam.width // cam.stride + 1, cam.height // cam.stride + 1
+    zbuf = np.full(gw * gh, np.inf)
+    good = (uq >= 0) & (uq < gw) & (vq >= 0) & (vq < gh)
+    np.minimum.at(zbuf, vq[good] * gw + uq[good], zq[good])
+    ui = np.floor(u[ok]).astype(int) // cam.stride
+    vi = np.floor(v[ok]).astype(int) // cam.stride
+    zb = zbuf[vi * gw + ui]
+    seen = z[ok] <= zb + 0.1 + 0.05 * zb
+    return float(seen.sum()) / len(world_pts)
+
+
+def _overlap_proxy(views, poses, cam, a, b):
+    return 0.5 * (_visible_fraction(views[a], poses[b], cam, views[b]) +
+                  _visible_fraction(views[b], poses[a], cam, views[a]))
+
+
+def _select_frames(rng, mode, n, views, poses, cam, lo, hi):
+    K = len(poses)
+    if mode == "sparse":
+        return np.sort(rng.choice(K, size=min(n, K), replace=False))
+    frames = [int(rng.integers(0, max(1, K // 6)))] if mode == "video" else [0]
+    cur = frames[0]
+    step = 0
+    while len(frames) < n:
+        target = rng.uniform(lo, hi)
+        nxt = None
+        for k in range(1, K):
+            c = (cur + k) % K if mode == "loop" else cur + k
+            if c >= K:
+                break
+            if _overlap_proxy(views, poses, cam, cur, c) <= target:
+                nxt = c
+                break
+            nxt = c if k == 1 else nxt
+        if nxt is None or nxt in frames[-1:]:
+            # ran off the end of a video clip: continue from a random earlier frame (revisit)
+            nxt = int(rng.integers(0, K))
+        frames.append(nxt)
+        cur = nxt
+        step += 1
+    return np.array(frames)
+
+
+def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
+    """Random indoor scan sequence; see the module docstring for ``settings``."""
+    known = {"mode", "layout", "height", "furniture_density", "stride", "max_range", "noise_scale",
+             "ideal", "adjacent_overlap", "max_points", "world_frame"}
+    unknown = set(settings) - known
+    if unknown:
+        raise ValueError(f"unknown settings {sorted(unknown)}; known: {sorted(known)}")
+    if num_scans < 1:
+        raise ValueError(f"num_scans must be >= 1, got {num_scans}")
+    rng = np.random.default_rng(seed)
+    mode = settings.get("mode") or MODES[int(rng.choice(3, p=[0.5, 0.3, 0.2]))]
+    if mode not in MODES:
+        raise ValueError(f"unknown mode '{mode}' (want one of {MODES})")
+    world_frame = settings.get("world_frame", "first")
+    if world_frame not in ("first", "room"):
+        raise ValueError(f"world_frame must be 'first' or 'room', got '{world_frame}'")
+    lo, hi = settings.get("adjacent_overlap") or (0.35, 0.85)
+    scene = generate_scene(rng, settings.get("layout"), settings.get("height"), settings.get("furniture_density"))
+    sensor = DepthSensor.random(rng, stride=settings.get("stride") or 4, max_range=settings.get("max_range"),
+                                noise_scale=settings.get("noise_scale"))
+    duration = {"video": 4.0, "loop": 2.5, "sparse": 6.0}[mode] * num_scans + 6.0
+    traj = camera_trajectory(scene, rng, duration, loop=(mode == "loop"))
+    cand = traj[::_CAND_EVERY]
+    views, cam = _coarse_views(scene, cand, sensor, rng)
+    frames = _select_frames(rng, mode, num_scans, views, cand, cam, lo, hi)
+    poses = cand[frames]
+    ideal = bool(settings.get("ideal", False))
+    max_points = settings.get("max_points")
+    clouds = []
+    for T in poses:
+        pts = sensor.render(scene, T, rng, ideal=ideal)
+        if max_points is not None and len(pts) > max_points:
+            pts = pts[np.sort(rng.choice(len(pts), int(max_points), replace=False))]
+        clouds.append(pts)
+    if world_frame == "first":
+        poses = np.linalg.inv(poses[0]) @ poses
+    seq = Sequence(clouds, poses, [f"scan_{i:03d}" for i in range(num_scans)])
+    seq.meta = {"seed": int(seed), "num_scans": int(num_scans), "mode": mode, "layout": scene.layout,
+                "ceiling_height": round(scene.height, 3), "frames_time_s": [round(float(f) * _CAND_EVERY * DT, 2) for f in frames],
+                "sensor": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in vars(sensor).items()},
+                "ideal": ideal, "max_points": max_points, "world_frame": world_frame,
+                "adjacent_overlap": [lo, hi], "boxes": int(len(scene.box_center)),
+                "cylinders": int(len(scene.cyl))}
+    return seq
+
+
+def source_markdown(seq):
+    m = seq.meta
+    lines = [f"# synthetic indoor sequence (seed {m['seed']})",
+             "- Origin: generated by `PYTHONPATH=training /usr/bin/python3 -m fuser_train.synth "
+             f"--seed {m['seed']} --scans {m['num_scans']}" +
+             (f" --max-points {m['max_points']}" if m['max_points'] else "") + "` (pcl_fuser).",
+             "- License: same as pcl_fuser (generated data).",
+             "- Scans: simulated depth-sensor frames, points in the camera frame (x right, y down, "
+             "z forward), metres; poses.txt = camera -> world (world = " +
+             ("camera of scan 0" if m["world_frame"] == "first" else "room, z up, floor z = 0") + ").",
+             f"- Scene: layout {m['layout']}, ceiling {m['ceiling_height']} m, {m['boxes']} boxes, "
+             f"{m['cylinders']} cylinders; sampling mode {m['mode']}; frame times (s) {m['frames_time_s']}.",
+             f"- Sensor: {m['sensor']}; ideal={m['ideal']}.",
+             f"- Points per scan: {[len(c) for c in seq.clouds]}."]
+    return "\n".join(lines) + "\n"
+
+
+def _main(argv=None):
+    ap = argparse.ArgumentParser(description="Generate a synthetic indoor scan sequence.")
+    ap.add_argument("--seed", type=int, required=True)
+    ap.add_argument("--scans", type=int, default=8)
+    ap.add_argument("--out", help="output folder (scan_XXX.ply, poses.txt, SOURCE.md)")
+    ap.add_argument("--mode", choices=MODES)
+    ap.add_argument("--layout", choices=["rect", "L", "two_rooms", "three_rooms"])
+    ap.add_argument("--stride", type=int)
+    ap.add_argument("--max-points", type=int, help="random subsample cap per scan")
+    ap.add_argument("--ideal", action="store_true", help="no noise or dropouts")
+    ap.add_argument("--stats", action="store_true", help="print per-pair overlap (GT poses, 5 cm)")
+    args = ap.parse_args(argv)
+    settings = {k: v for k, v in (("mode", args.mode), ("layout", args.layout), ("stride", args.stride),
+                                  ("max_points", args.max_points)) if v is not None}
+    if args.ideal:
+        settings["ideal"] = True
+    t0 = time.time()
+    seq = generate_sequence(args.seed, args.scans, **settings)
+    dt = time.time() - t0
+    print(f"seed {args.seed}: {len(seq)} scans, mode {seq.meta['mode']}, layout {seq.meta['layout']}, "
+          f"points {[len(c) for c in seq.clouds]}, {dt:.2f} s")
+    if args.out:
+        save_folder(seq, args.out, source_markdown(seq))
+        print(f"wrote {args.out}")
+    if args.stats:
+        from .overlap import overlap_matrix
+        ov = overlap_matrix(seq)
+        print("overlap (row i: fraction of scan i within 5 cm of scan j):")
+        for i in range(len(seq)):
+            print(" ".join(f"{v:5.2f}" for v in ov[i]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main())

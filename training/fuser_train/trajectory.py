@@ -1,0 +1,211 @@
+"""Smooth hand-held camera paths through the free space of a synthetic scene.
+
+The path follows geodesic (grid BFS) routes between random waypoints in the free space
+(>= ``clearance`` from walls and furniture), smoothed, with a speed profile including pauses.
+Orientation: heading of motion + slow look-around + occasional fast turns, small pitch/roll
+with occasional tilts; camera height 1-2 m.
+"""
+import numpy as np
+
+PLAN_CELL = 0.1
+DT = 0.1  # s between trajectory samples
+
+_N8 = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+
+
+def _dilate(mask, k):
+    out = mask.copy()
+    for _ in range(k):
+        p = np.pad(out, 1, constant_values=False)
+        acc = out.copy()
+        for di, dj in _N8:
+            acc |= p[1 + di:1 + di + out.shape[0], 1 + dj:1 + dj + out.shape[1]]
+        out = acc
+    return out
+
+
+def free_map(scene, clearance=0.35):
+    """(free grid at PLAN_CELL, its world origin): cells at least ``clearance`` from obstacles."""
+    b = scene.blocked
+    nx, ny = (b.shape[0] + 1) // 2, (b.shape[1] + 1) // 2
+    pad = np.ones((2 * nx, 2 * ny), dtype=bool)
+    pad[:b.shape[0], :b.shape[1]] = b
+    coarse = pad.reshape(nx, 2, ny, 2).any(axis=(1, 3))
+    return ~_dilate(coarse, int(np.ceil(clearance / PLAN_CELL))), scene.origin.copy()
+
+
+def geodesic(free, start):
+    """8-connected BFS distance (in steps) from ``start`` over ``free``; -1 unreachable."""
+    dist = np.full(free.shape, -1, dtype=np.int32)
+    dist[start] = 0
+    front = np.zeros(free.shape, dtype=bool)
+    front[start] = True
+    step = 0
+    while front.any():
+        step += 1
+        p = np.pad(front, 1, constant_values=False)
+        nxt = np.zeros_like(front)
+        for di, dj in _N8:
+            nxt |= p[1 + di:1 + di + free.shape[0], 1 + dj:1 + dj + free.shape[1]]
+        nxt &= free & (dist < 0)
+        dist[nxt] = step
+        front = nxt
+    return dist
+
+
+def _descend(dist, cell):
+    """Grid path from ``cell`` down the distance field to its zero."""
+    path = [cell]
+    i, j = cell
+    while dist[i, j] > 0:
+        best = None
+        for di, dj in _N8:
+            a, b = i + di, j + dj
+            if 0 <= a < dist.shape[0] and 0 <= b < dist.shape[1] and 0 <= dist[a, b] < dist[i, j]:
+                if best is None or dist[a, b] < dist[best] or (dist[a, b] == dist[best] and di * dj == 0):
+                    best = (a, b)
+        i, j = best
+        path.append(best)
+    return path
+
+
+def _smooth(x, sigma_samples):
+    if sigma_samples <= 0 or len(x) < 3:
+        return x
+    r = int(3 * sigma_samples)
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma_samples) ** 2)
+    k /= k.sum()
+    pad = np.concatenate([np.repeat(x[:1], r, 0), x, np.repeat(x[-1:], r, 0)], 0)
+    if x.ndim == 1:
+        return np.convolve(pad, k, mode="valid")
+    return np.stack([np.convolve(pad[:, c], k, mode="valid") for c in range(x.shape[1])], 1)
+
+
+def plan_route(scene, rng, n_waypoints, loop):
+    """Polyline (K, 2) in world xy through random waypoints in the main free component."""
+    free, origin = free_map(scene)
+    cells = np.argwhere(free)
+    if len(cells) == 0:
+        free, origin = free_map(scene, clearance=0.2)
+        cells = np.argwhere(free)
+        if len(cells) == 0:
+            raise RuntimeError("scene has no free space for the camera")
+    best = None
+    for _ in range(4):  # pick the largest connected free component
+        d0 = geodesic(free, tuple(cells[int(rng.integers(0, len(cells)))]))
+        size = int((d0 >= 0).sum())
+        if best is None or size > best[0]:
+            best = (size, d0)
+        if size > 0.6 * len(cells):
+            break
+    comp = np.argwhere(best[1] >= 0)
+    cur = tuple(comp[int(rng.integers(0, len(comp)))])
+    first = cur
+    route = [cur]
+    for k in range(n_waypoints):
+        if loop and k == n_waypoints - 1:
+            target = first
+        else:
+            dc = geodesic(free, cur)
+            reach = np.argwhere(dc >= 0)
+            steps = dc[dc >= 0]
+            far = reach[(steps >= 10) & (steps <= 45)]  # 1..4.5 m away along the route
+            cand = far if len(far) else reach
+            target = tuple(cand[int(rng.integers(0, len(cand)))])
+        dt_ = geodesic(free, target)
+        route += _descend(dt_, cur)[1:]
+        cur = target
+    xy = origin + (np.array(route, dtype=np.float64) + 0.5) * PLAN_CELL
+    return xy, free, origin
+
+
+def _bumps(rng, t, rate, amp_lo, amp_hi, dur_lo, dur_hi, step=False):
+    """Sum of random smooth events: gaussian bumps, or smoothed persistent steps."""
+    out = np.zeros_like(t)
+    n = rng.poisson(rate * (t[-1] - t[0] + DT))
+    for _ in range(n):
+        t0 = rng.uniform(t[0], t[-1])
+        a = rng.uniform(amp_lo, amp_hi) * rng.choice([-1, 1])
+        w = rng.uniform(dur_lo, dur_hi)
+        if step:
+            out += a / (1 + np.exp(-(t - t0) / (w / 6)))
+        else:
+            out += a * np.exp(-0.5 * ((t - t0) / (w / 4)) ** 2)
+    return out
+
+
+def camera_trajectory(scene, rng, duration, loop=False):
+    """Camera poses (K, 4, 4) camera->world sampled every DT seconds, about ``duration`` s long."""
+    speed = rng.uniform(0.15, 0.45)
+    n_wp = max(2, int(np.ceil(duration * speed / 2.5)))
+    xy, free, origin = plan_route(scene, rng, n_wp, loop)
+    # arc-length resampling and smoothing (keep raw points where smoothing cuts into obstacles)
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    s = np.concatenate([[0], np.cumsum(seg)])
+    if s[-1] < 1e-6:
+        xy = xy[:1] + np.array([[0, 0], [0.01, 0]])
+        s = np.array([0, 0.01])
+    ss = np.arange(0, s[-1] + 1e-9, 0.05)
+    raw = np.stack([np.interp(ss, s, xy[:, 0]), np.interp(ss, s, xy[:, 1])], 1)
+    sm = _smooth(raw, 6.0)
+    ij = np.floor((sm - origin) / PLAN_CELL).astype(int)
+    ij = np.clip(ij, 0, np.array(free.shape) - 1)
+    bad = ~free[ij[:, 0], ij[:, 1]]
+    sm[bad] = raw[bad]
+    # speed profile with pauses: time -> arc length
+    times, arc = [0.0], [0.0]
+    pos, t = 0.0, 0.0
+    while pos < ss[-1]:
+        v = speed * rng.uniform(0.5, 1.5)
+        run = rng.uniform(1.0, 4.0)
+        n = max(1, int(run / DT))
+        for _ in range(n):
+            pos = min(ss[-1], pos + v * DT)
+            t += DT
+            times.append(t); arc.append(pos)
+        if rng.random() < 0.3:
+            for _ in range(int(rng.uniform(0.8, 3.0) / DT)):
+                t += DT
+                times.append(t); arc.append(pos)
+    times, arc = np.array(times), _smooth(np.array(arc), 3.0)
+    px = np.interp(arc, ss, sm[:, 0])
+    py = np.interp(arc, ss, sm[:, 1])
+    # heading of motion, held through pauses
+    tx, ty = np.interp(arc + 0.3, ss, sm[:, 0]) - px, np.interp(arc + 0.3, ss, sm[:, 1]) - py
+    moving = np.hypot(tx, ty) > 1e-3
+    heading = np.unwrap(np.arctan2(ty, tx))
+    if moving.any():
+        idx = np.maximum.accumulate(np.where(moving, np.arange(len(times)), 0))
+        first = int(np.argmax(moving))
+        idx[:first] = first
+        heading = np.unwrap(np.arctan2(ty, tx)[idx])
+    heading = _smooth(heading, 8.0)
+    look = sum(rng.uniform(0.2, 0.7) * np.sin(2 * np.pi * times / rng.uniform(5, 20) + rng.uniform(0, 2 * np.pi))
+               for _ in range(2))
+    turns = _bumps(rng, times, 1 / 12, np.radians(40), np.radians(150), 0.5, 1.2, step=True)
+    if loop:  # come back facing roughly as at the start
+        turns -= (turns[-1] - turns[0]) * np.clip((times - times[-1] + 3) / 3, 0, 1)
+    yaw = heading + look + turns
+    pitch = (np.radians(rng.uniform(-25, 5)) + np.radians(rng.uniform(2, 8)) * np.sin(
+        2 * np.pi * times / rng.uniform(6, 15) + rng.uniform(0, 6.3)) +
+        _bumps(rng, times, 1 / 20, np.radians(10), np.radians(30), 1.5, 3.0))
+    roll = (np.radians(rng.normal(0, 1.5)) + np.radians(rng.uniform(0, 2.5)) * np.sin(
+        2 * np.pi * times / rng.uniform(4, 12) + rng.uniform(0, 6.3)) +
+        _bumps(rng, times, 1 / 30, np.radians(3), np.radians(10), 1.0, 2.5))
+    z = np.clip(rng.uniform(1.2, 1.7) + rng.uniform(0, 0.15) * np.sin(
+        2 * np.pi * times / rng.uniform(5, 15) + rng.uniform(0, 6.3)), 1.0, min(2.0, scene.height - 0.3))
+    return poses_from_angles(np.stack([px, py, z], 1), yaw, pitch, roll)
+
+
+def poses_from_angles(pos, yaw, pitch, roll):
+    """Camera->world poses (x right, y down, z forward) from position and yaw/pitch/roll."""
+    K = len(pos)
+    f = np.stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)], 1)
+    right = np.stack([np.sin(yaw), -np.cos(yaw), np.zeros(K)], 1)   # f x z_world, normalised
+    down = np.cross(f, right)
+    cr, sr = np.cos(roll)[:, None], np.sin(roll)[:, None]
+    x = cr * right + sr * down
+    y = -sr * right + cr * down
+    T = np.tile(np.eye(4), (K, 1, 1))
+    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2], T[:, :3, 3] = x, y, f, pos
+    return T
