@@ -1,0 +1,308 @@
+"""pcl_fuser: multiview point-cloud registration (FUSER, FUSER-DF, classical FPFH/RANSAC/ICP).
+
+    import numpy as np, pcl_fuser
+    clouds = [pcl_fuser.read_ply(p) for p in ["scan_000.ply", "scan_001.ply", "scan_002.ply"]]
+    result = pcl_fuser.register(clouds, method="classical-full", voxel_size=0.05)
+    result.poses          # (N, 4, 4) float64: scan i -> frame of scan `reference`
+
+Clouds are (M, 3) float32 or float64 arrays in each scan's own sensor frame, metres. A pose T_i
+maps points of scan i into the common frame (p' = R_i p + t_i); the outputs are gauge-fixed so
+that T_reference = I. Invalid input (too few clouds, an empty or all-NaN cloud, a wrong shape or
+dtype, an unknown method, an unreadable model or file) raises ValueError with a message that
+names the problem. The GIL is released while a registration runs.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import _pcl_fuser
+
+__version__: str = _pcl_fuser.__version__
+
+__all__ = [
+    "Edge",
+    "Registration",
+    "Result",
+    "available_methods",
+    "default_model_path",
+    "evaluate",
+    "load_cloud",
+    "load_scan_folder",
+    "read_ply",
+    "read_pose_graph",
+    "read_poses",
+    "read_tum",
+    "register",
+    "write_ply",
+    "write_poses",
+    "write_tum",
+    "__version__",
+]
+
+# Keyword options beyond the named ones, with the type each is converted to.
+_MORE_OPTIONS: Dict[str, Callable[[Any], Any]] = {
+    "max_points_per_cloud": int,
+    "diffusion_steps": int,
+    "diffusion_noise": bool,
+    "seed": int,
+    "max_iterations": int,
+    "max_correspondence_distance": float,
+}
+
+
+@dataclass(frozen=True)
+class Edge:
+    """One overlapping pair i < j: T_ij maps scan j into scan i (T_ij = T_i^-1 T_j).
+
+    information is the 6x6 information of a left perturbation Exp(d) T_ij, d = [w, v] in frame i.
+    """
+
+    i: int
+    j: int
+    T_ij: np.ndarray
+    information: np.ndarray
+    score: float
+    fitness: float
+    rmse: float
+    accepted: bool
+
+
+@dataclass(frozen=True)
+class Result:
+    """What a registration returns.
+
+    poses: (N, 4, 4) float64, scan -> reference frame; NaN-filled for unregistered scans.
+    registered: (N,) bool. converged: every scan registered.
+    fitness: (N,) fraction of each scan's points with a neighbour in another scan.
+    edges: the pose graph's edges; information: {(i, j): 6x6} for the accepted edges.
+    num_pairs: pairwise registrations run (the paper's #Pair). seconds: wall time.
+    """
+
+    poses: np.ndarray
+    registered: np.ndarray
+    converged: bool
+    fitness: np.ndarray
+    edges: List[Edge]
+    information: Dict[Tuple[int, int], np.ndarray]
+    num_pairs: int
+    seconds: float
+    warnings: List[str] = field(default_factory=list)
+
+    def relative_pose(self, i: int, j: int) -> np.ndarray:
+        """T_{i<-j} = T_i^-1 T_j: maps scan j into scan i."""
+        return np.linalg.inv(self.poses[i]) @ self.poses[j]
+
+
+def _edge(d: Dict[str, Any]) -> Edge:
+    return Edge(int(d["i"]), int(d["j"]), d["T_ij"], d["information"], float(d["score"]),
+                float(d["fitness"]), float(d["rmse"]), bool(d["accepted"]))
+
+
+def _result(d: Dict[str, Any]) -> Result:
+    edges = [_edge(e) for e in d["edges"]]
+    return Result(
+        poses=d["poses"],
+        registered=np.asarray(d["registered"], dtype=bool),
+        converged=bool(d["converged"]),
+        fitness=d["fitness"],
+        edges=edges,
+        information={(e.i, e.j): e.information for e in edges if e.accepted},
+        num_pairs=int(d["num_pairs"]),
+        seconds=float(d["seconds"]),
+        warnings=list(d["warnings"]),
+    )
+
+
+def _check_clouds(clouds: Sequence[np.ndarray]) -> List[np.ndarray]:
+    if isinstance(clouds, np.ndarray) or not isinstance(clouds, Sequence):
+        raise TypeError("clouds must be a list of (M, 3) arrays, got " + type(clouds).__name__)
+    out = []
+    for i, cloud in enumerate(clouds):
+        a = np.asarray(cloud)
+        if a.dtype not in (np.float32, np.float64):
+            raise ValueError(f"clouds[{i}]: dtype must be float32 or float64, got {a.dtype}")
+        if a.ndim != 2 or a.shape[1] != 3:
+            raise ValueError(f"clouds[{i}]: expected shape (M, 3), got {a.shape}")
+        out.append(a)
+    return out
+
+
+class _SafeProgress:
+    """Calls the user's progress callback; an exception in it is kept and re-raised after the
+    registration instead of unwinding through the C++ engine."""
+
+    def __init__(self, callback: Callable[[str, float], Any]):
+        self.callback = callback
+        self.error: Optional[BaseException] = None
+
+    def __call__(self, stage: str, fraction: float) -> None:
+        if self.error is None:
+            try:
+                self.callback(stage, fraction)
+            except BaseException as e:  # noqa: B036 - re-raised in Registration.register
+                self.error = e
+
+
+def _options(method: str, reference: int, voxel_size: Optional[float], threads: Optional[int],
+             model: Optional[str], surrogate: Optional[str],
+             progress: Optional[_SafeProgress], more: Dict[str, Any]) -> "_pcl_fuser.Options":
+    o = _pcl_fuser.Options()
+    o.method = str(method)
+    o.reference = int(reference)
+    o.voxel = 0.0 if voxel_size is None else float(voxel_size)
+    o.threads = 0 if threads is None else int(threads)
+    o.model = "" if model is None else str(model)
+    o.surrogate = "" if surrogate is None else str(surrogate)
+    for key, value in more.items():
+        if key not in _MORE_OPTIONS:
+            raise TypeError(f"unexpected keyword argument '{key}' (options: "
+                            + ", ".join(sorted(_MORE_OPTIONS)) + ", progress)")
+        setattr(o, key, _MORE_OPTIONS[key](value))
+    if progress is not None:
+        o.progress = progress
+    return o
+
+
+class Registration:
+    """A reusable registration: the model is loaded once and kept between register() calls.
+
+    Arguments are those of pcl_fuser.register(). One object runs one registration at a time
+    (concurrent calls from several threads take turns); use one object per thread to run in
+    parallel.
+    """
+
+    def __init__(self, method: str = "fuser", reference: int = 0,
+                 voxel_size: Optional[float] = None, threads: Optional[int] = None,
+                 model: Optional[str] = None, surrogate: Optional[str] = None,
+                 progress: Optional[Callable[[str, float], Any]] = None, **more: Any):
+        self._progress = _SafeProgress(progress) if progress is not None else None
+        self._engine = _pcl_fuser.Engine(
+            _options(method, reference, voxel_size, threads, model, surrogate, self._progress,
+                     more))
+
+    @property
+    def method(self) -> str:
+        return self._engine.options.method
+
+    def register(self, clouds: Sequence[np.ndarray]) -> Result:
+        """Registers the clouds (a list of (M, 3) arrays); returns a Result."""
+        checked = _check_clouds(clouds)
+        if self._progress is not None:
+            self._progress.error = None
+        result = _result(self._engine.align(checked))
+        if self._progress is not None and self._progress.error is not None:
+            raise self._progress.error
+        return result
+
+
+def register(clouds: Sequence[np.ndarray], method: str = "fuser", reference: int = 0,
+             voxel_size: Optional[float] = None, threads: Optional[int] = None,
+             model: Optional[str] = None, surrogate: Optional[str] = None,
+             **more: Any) -> Result:
+    """Registers a list of (M, 3) clouds in one call.
+
+    method: one of available_methods() ("fuser", "fuser-df", "fuser+icp", "classical-full",
+        "classical-sparse").
+    reference: output poses satisfy poses[reference] = I.
+    voxel_size: front-end voxel (m); None = the method's default (the model's voxel).
+    threads: None = all cores. model / surrogate: weight files; None = the shipped ones.
+    more: max_points_per_cloud, diffusion_steps, diffusion_noise, seed, max_iterations,
+        max_correspondence_distance, progress (callable(stage: str, fraction: float)).
+    """
+    return Registration(method, reference, voxel_size, threads, model, surrogate,
+                        **more).register(clouds)
+
+
+def available_methods() -> List[str]:
+    """The method names register() accepts."""
+    return list(_pcl_fuser.available_methods())
+
+
+def default_model_path(role: str = "prior") -> str:
+    """Path of the shipped model for "prior" or "surrogate" ($PCL_FUSER_MODEL_DIR first);
+    ValueError if there is none."""
+    return _pcl_fuser.default_model_path(role)
+
+
+def load_cloud(path: str) -> np.ndarray:
+    """Reads the xyz of a .ply or .pcd file: (M, 3) float32 (non-finite points kept)."""
+    return _pcl_fuser.load_cloud(str(path))
+
+
+def read_ply(path: str) -> np.ndarray:
+    """Reads the vertex xyz of a PLY file (ascii or binary): (M, 3) float32."""
+    if not str(path).lower().endswith(".ply"):
+        raise ValueError(f"{path}: not a .ply file (use load_cloud for other formats)")
+    return _pcl_fuser.load_cloud(str(path))
+
+
+def write_ply(path: str, points: np.ndarray) -> None:
+    """Writes an (M, 3) float32/float64 array as a binary little-endian PLY."""
+    _pcl_fuser.write_ply(str(path), np.asarray(points))
+
+
+def load_scan_folder(path: str) -> Tuple[List[str], List[np.ndarray]]:
+    """The scans of a data folder (scan_*.ply, else every *.ply / *.pcd), sorted by name:
+    (names = file stems, clouds)."""
+    names, clouds = _pcl_fuser.load_scan_folder(str(path))
+    return list(names), list(clouds)
+
+
+def read_poses(path: str) -> Tuple[List[str], np.ndarray]:
+    """Reads a pose file (.txt, .log, .tum, .json, .g2o by extension): (names, (N, 4, 4) poses).
+
+    names is empty for formats without names (.tum, .log, .g2o). Missing poses are NaN-filled.
+    """
+    d = _pcl_fuser.read_poses(str(path))
+    return list(d["names"]), d["poses"]
+
+
+def read_pose_graph(path: str) -> Tuple[np.ndarray, List[Edge]]:
+    """Reads the nodes and edges of a .json (Open3D) or .g2o pose graph."""
+    d = _pcl_fuser.read_poses(str(path))
+    return d["poses"], [_edge(e) for e in d["edges"]]
+
+
+def write_poses(path: str, names: Sequence[str], poses: np.ndarray,
+                edges: Optional[Sequence[Edge]] = None) -> None:
+    """Writes poses ((N, 4, 4)) in the format given by the extension (.txt needs one name per
+    pose; .json and .g2o also keep edges)."""
+    edge_dicts = None
+    if edges is not None:
+        edge_dicts = [dict(i=e.i, j=e.j, T_ij=e.T_ij, information=e.information, score=e.score,
+                           fitness=e.fitness, rmse=e.rmse, accepted=e.accepted) for e in edges]
+    _pcl_fuser.write_poses(str(path), [str(n) for n in names], np.asarray(poses, dtype=np.float64),
+                           edge_dicts)
+
+
+def read_tum(path: str) -> Tuple[np.ndarray, np.ndarray]:
+    """Reads a TUM RGB-D trajectory (`timestamp tx ty tz qx qy qz qw`, camera -> world):
+    (timestamps (N,), poses (N, 4, 4))."""
+    if not str(path).lower().endswith(".tum"):
+        raise ValueError(f"{path}: not a .tum file")
+    d = _pcl_fuser.read_poses(str(path))
+    return np.asarray(d["timestamps"], dtype=np.float64), d["poses"]
+
+
+def write_tum(path: str, poses: np.ndarray, timestamps: Optional[Sequence[float]] = None) -> None:
+    """Writes a TUM trajectory; timestamps default to the scan index."""
+    _pcl_fuser.write_tum(str(path), np.asarray(poses, dtype=np.float64),
+                         [] if timestamps is None else [float(t) for t in timestamps])
+
+
+def evaluate(pred_poses: np.ndarray, gt_poses: np.ndarray,
+             clouds: Optional[Sequence[np.ndarray]] = None) -> Dict[str, Any]:
+    """Registration metrics over all pairs i < j (RR, RE/TE ECDFs, mean/median errors).
+
+    A NaN/missing predicted pose counts as failed pairs. With clouds (in their sensor frames),
+    also the scale-aware RR and the same summary over ground-truth-overlapping pairs.
+    Returns the report as a dict (see core/metrics.hpp for the keys).
+    """
+    if clouds is not None:
+        clouds = _check_clouds(clouds)
+    return json.loads(_pcl_fuser.evaluate(np.asarray(pred_poses, dtype=np.float64),
+                                          np.asarray(gt_poses, dtype=np.float64), clouds))
