@@ -1,0 +1,74 @@
+#include "pcl_fuser/engine/attention.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "pcl_fuser/engine/parallel.hpp"
+
+namespace pcl_fuser::engine {
+namespace {
+
+using StridedMap = Eigen::Map<const MatrixRM, 0, Eigen::OuterStride<>>;
+using StridedMapMut = Eigen::Map<MatrixRM, 0, Eigen::OuterStride<>>;
+
+struct Task {
+  std::int64_t seg_begin, seg_size, q_begin, q_size;
+  int head;
+};
+
+/// One head, one query block, all keys of the segment.
+void attend(const MatrixRM& qkv, int dim, int hd, const Task& t, MatrixRM& out) {
+  const Eigen::Index stride = 3 * dim;
+  const float scale = 1.0f / std::sqrt(static_cast<float>(hd));
+  const float* base = qkv.data();
+  const StridedMap Q(base + t.q_begin * stride + t.head * hd, t.q_size, hd, Eigen::OuterStride<>(stride));
+  MatrixRM acc = MatrixRM::Zero(t.q_size, hd);
+  MatrixRM S;
+  Eigen::VectorXf row_max = Eigen::VectorXf::Constant(t.q_size, -std::numeric_limits<float>::infinity());
+  Eigen::VectorXf row_sum = Eigen::VectorXf::Zero(t.q_size);
+  for (std::int64_t k0 = 0; k0 < t.seg_size; k0 += kAttentionKeyBlock) {
+    const std::int64_t nk = std::min<std::int64_t>(kAttentionKeyBlock, t.seg_size - k0);
+    const float* kb = base + (t.seg_begin + k0) * stride;
+    const StridedMap K(kb + dim + t.head * hd, nk, hd, Eigen::OuterStride<>(stride));
+    const StridedMap V(kb + 2 * dim + t.head * hd, nk, hd, Eigen::OuterStride<>(stride));
+    S.resize(t.q_size, nk);
+    S.noalias() = Q * K.transpose();
+    S *= scale;
+    for (Eigen::Index r = 0; r < S.rows(); ++r) {
+      const float m_new = std::max(row_max[r], S.row(r).maxCoeff());
+      const float correction = std::exp(row_max[r] - m_new);  // 0 on the first block
+      S.row(r) = (S.row(r).array() - m_new).exp();
+      row_sum[r] = row_sum[r] * correction + S.row(r).sum();
+      acc.row(r) *= correction;
+      row_max[r] = m_new;
+    }
+    acc.noalias() += S * V;
+  }
+  StridedMapMut O(out.data() + t.q_begin * dim + t.head * hd, t.q_size, hd, Eigen::OuterStride<>(dim));
+  for (Eigen::Index r = 0; r < acc.rows(); ++r) O.row(r) = acc.row(r) / row_sum[r];
+}
+
+}  // namespace
+
+void multi_head_attention(const MatrixRM& qkv, int heads, const std::vector<Segment>& segments,
+                          MatrixRM& out, int threads) {
+  const int dim = static_cast<int>(qkv.cols() / 3);
+  const int hd = dim / heads;
+  out = MatrixRM::Zero(qkv.rows(), dim);
+  std::vector<Task> tasks;
+  for (const Segment& s : segments)
+    for (int h = 0; h < heads; ++h)
+      for (std::int64_t q0 = 0; q0 < s.size; q0 += kAttentionQueryBlock)
+        tasks.push_back({s.begin, s.size, s.begin + q0,
+                         std::min<std::int64_t>(kAttentionQueryBlock, s.size - q0), h});
+  parallel_tasks(static_cast<std::int64_t>(tasks.size()), threads,
+                 [&](std::int64_t i) { attend(qkv, dim, hd, tasks[i], out); });
+}
+
+double attention_flops(int dim, const std::vector<Segment>& segments) {
+  double f = 0.0;
+  for (const Segment& s : segments) f += 4.0 * double(s.size) * double(s.size) * dim;
+  return f;
+}
+
+}  // namespace pcl_fuser::engine

@@ -1,0 +1,47 @@
+#include "pcl_fuser/engine/layers.hpp"
+
+#include <cmath>
+#include <unsupported/Eigen/SpecialFunctions>
+
+namespace pcl_fuser::engine {
+
+void Linear::forward(const Eigen::Ref<const MatrixRM>& x, MatrixRM& y) const {
+  y.resize(x.rows(), weight.rows());
+  y.noalias() = x * weight.transpose();
+  y.rowwise() += bias.transpose();
+}
+
+void LayerNorm::forward(const float* x, float* y, int n) const {
+  double mean = 0.0;
+  for (int i = 0; i < n; ++i) mean += x[i];
+  mean /= n;
+  double var = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double d = x[i] - mean;
+    var += d * d;
+  }
+  var /= n;
+  const double inv = 1.0 / std::sqrt(var + eps);
+  for (int i = 0; i < n; ++i)
+    y[i] = static_cast<float>((x[i] - mean) * inv) * weight[i] + bias[i];
+}
+
+void LayerNorm::forward(const Eigen::Ref<const MatrixRM>& x, MatrixRM& y) const {
+  y.resize(x.rows(), x.cols());
+  for (Eigen::Index r = 0; r < x.rows(); ++r)
+    forward(x.row(r).data(), y.row(r).data(), static_cast<int>(x.cols()));
+}
+
+float gelu_erf(float x) { return 0.5f * x * (1.0f + std::erf(x * 0.70710678118654752440f)); }
+
+void gelu_inplace(Eigen::Ref<MatrixRM> x) {
+  // Eigen's vectorised float erf (a few ulp), same formula as gelu_erf.
+  for (Eigen::Index r = 0; r < x.rows(); ++r) {
+    auto a = x.row(r).array();
+    a = 0.5f * a * (1.0f + (a * 0.70710678118654752440f).erf());
+  }
+}
+
+void relu_inplace(Eigen::Ref<MatrixRM> x) { x = x.cwiseMax(0.0f); }
+
+}  // namespace pcl_fuser::engine
