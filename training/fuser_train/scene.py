@@ -151,7 +151,6 @@ def _add_walls(rng, b, grid, origin, height, reserved):
         internal = ida >= 0 and idb >= 0
         holes = sorted(_openings(rng, length, internal, height))
         # solid pieces along the wall, walls extended by half a thickness to close corners
-        cuts = [(-WALL_T / 2, 0.0, height)]
         edges = [-WALL_T / 2]
         for h0, h1, zb, zt in holes:
             edges += [h0, h1]
@@ -165,7 +164,6 @@ def _add_walls(rng, b, grid, origin, height, reserved):
             pieces.append((h0, h1, zt, height))
             if zb == 0.0:
                 door_cells.append((axis, fixed, s_lo + (h0 + h1) / 2, h1 - h0))
-        del cuts
         for p0, p1, z0, z1 in pieces:
             if p1 - p0 < 1e-6 or z1 - z0 < 1e-6:
                 continue
@@ -239,7 +237,7 @@ def _chair(rng, height):
     hs, seat_h, leg = rng.uniform(0.2, 0.26), rng.uniform(0.42, 0.5), rng.uniform(0.012, 0.025)
     back_h = rng.uniform(0.35, 0.5)
     parts = [("box", (0, 0, seat_h), (hs, hs, 0.025), 0.0),
-             ("box", (0, -hs + 0.02, seat_h + back_h / 2), (hs, 0.02, back_h / 2), rng.uniform(-0.2, 0.2) * 0)]
+             ("box", (0, -hs + 0.02, seat_h + back_h / 2), (hs, 0.02, back_h / 2), 0.0)]
     for sx in (-1, 1):
         for sy in (-1, 1):
             parts.append(("box", (sx * (hs - leg), sy * (hs - leg), (seat_h - 0.025) / 2),
@@ -281,6 +279,15 @@ def _bed(rng, height):
     return parts, hx, hy, []
 
 
+def _floor_box(rng, height):
+    hx, hy, h = rng.uniform(0.1, 0.35), rng.uniform(0.1, 0.3), rng.uniform(0.1, 0.5)
+    parts = [("box", (0, 0, h / 2), (hx, hy, h / 2), 0.0)]
+    if rng.random() < 0.4:  # a smaller box stacked on top
+        hx2, hy2, h2 = hx * rng.uniform(0.4, 0.9), hy * rng.uniform(0.4, 0.9), rng.uniform(0.05, 0.3)
+        parts.append(("box", (0, 0, h + h2 / 2), (hx2, hy2, h2 / 2), rng.uniform(-0.5, 0.5)))
+    return parts, hx, hy, []
+
+
 def _bin(rng, height):
     r, h = rng.uniform(0.1, 0.22), rng.uniform(0.25, 0.7)
     return [("cyl", (0, 0), r, 0.0, h)], r, r, []
@@ -302,33 +309,38 @@ def _pillar(rng, height):
     return [("box", (0, 0, height / 2), (h, h, height / 2), 0.0)], h, h, []
 
 
-_MAKERS = [(_cabinet, 0.2, 0.8), (_table, 0.16, 0.2), (_chair, 0.12, 0.1), (_shelf, 0.14, 0.95),
-           (_sofa, 0.06, 0.9), (_bed, 0.04, 1.0), (_bin, 0.12, 0.6), (_lamp, 0.09, 0.5),
-           (_pillar, 0.04, 0.2)]
+# (maker, probability, probability of standing against a wall)
+_MAKERS = [(_cabinet, 0.18, 0.8), (_table, 0.14, 0.2), (_chair, 0.1, 0.1), (_shelf, 0.13, 0.95),
+           (_sofa, 0.05, 0.9), (_bed, 0.03, 1.0), (_floor_box, 0.12, 0.4), (_bin, 0.11, 0.6),
+           (_lamp, 0.08, 0.5), (_pillar, 0.03, 0.2)]
 
 
-def _place_item(rng, b, maker, p_wall, room_rects, origin, free, blocked, height):
+def _place_item(rng, b, maker, p_wall, room_rects, origin, free, blocked, height, near=None):
+    """Place one item without collisions; ``near`` = (x, y, yaw, radius) to put it close to
+    another item, facing it. Returns the placed pose (x, y, yaw) or None."""
     parts, hx, hy, surfaces = maker(rng, height)
     dark = rng.uniform(0.3, 0.9) if rng.random() < 0.12 else 0.0
-    for _ in range(25):
+    for _ in range(25 if near is None else 8):
         x0, y0, x1, y1, _rid = room_rects[int(rng.integers(0, len(room_rects)))]
-        if rng.random() < p_wall:
+        if near is not None:
+            ang = near[2] + np.pi / 2 * int(rng.integers(0, 4)) + rng.normal(0, 0.15)
+            x, y = near[0] + near[3] * np.cos(ang), near[1] + near[3] * np.sin(ang)
+            yaw = ang - np.pi / 2 + rng.normal(0, 0.2)  # the back (-y) away from the table
+        elif rng.random() < p_wall:
             side = int(rng.integers(0, 4))
             gap = WALL_T / 2 + 0.02 + hy
-            yaw = [np.pi / 2 * 0 + np.pi / 2 * 1 * 0, 0, 0, 0][0]
-            if side == 0:    # against y = y0 wall, back towards -y
-                x, y, yaw = rng.uniform(x0 + hx, x1 - hx), y0 + gap, 0.0
-            elif side == 1:  # y = y1, back towards +y
-                x, y, yaw = rng.uniform(x0 + hx, x1 - hx), y1 - gap, np.pi
-            elif side == 2:  # x = x0, back towards -x
-                x, y, yaw = x0 + gap, rng.uniform(y0 + hx, y1 - hx), -np.pi / 2
-            else:
-                x, y, yaw = x1 - gap, rng.uniform(y0 + hx, y1 - hx), np.pi / 2
+            along = (x0 + hx, x1 - hx) if side < 2 else (y0 + hx, y1 - hx)
+            if along[1] <= along[0]:
+                continue
+            a = rng.uniform(*along)
+            # local -y (the back) faces the wall
+            x, y, yaw = [(a, y0 + gap, 0.0), (a, y1 - gap, np.pi),
+                         (x0 + gap, a, -np.pi / 2), (x1 - gap, a, np.pi / 2)][side]
         else:
+            if x1 - x0 < 0.6 or y1 - y0 < 0.6:
+                continue
             x, y = rng.uniform(x0 + 0.3, x1 - 0.3), rng.uniform(y0 + 0.3, y1 - 0.3)
             yaw = rng.uniform(-np.pi, np.pi) if rng.random() < 0.6 else np.pi / 2 * int(rng.integers(0, 4))
-        if not np.isfinite(x + y):
-            continue
         win, inside = _footprint(origin, free.shape, x, y, yaw, hx, hy, 0.03)
         if win is None or not inside.any() or not free[win][inside].all():
             continue
@@ -344,8 +356,8 @@ def _place_item(rng, b, maker, p_wall, room_rects, origin, free, blocked, height
                 b.cyl(x + c * lx - s * ly, y + s * lx + c * ly, r, z0, z1, dark)
         for (sx, sy, z, shx, shy) in surfaces:
             _clutter(rng, b, x + c * sx - s * sy, y + s * sx + c * sy, z, shx, shy, yaw)
-        return True
-    return False
+        return (x, y, yaw, max(hx, hy))
+    return None
 
 
 def _clutter(rng, b, x, y, z, hx, hy, yaw):
@@ -398,11 +410,11 @@ def _wall_box(b, axis, face, side, mid, width, depth, z0, z1):
 def generate_scene(rng, layout=None, height=None, furniture_density=None):
     """Random scene. ``layout`` in rect, L, two_rooms, three_rooms (random if None);
     ``height`` ceiling (U(2.4, 3.2) if None); ``furniture_density`` items per m^2
-    (U(0.2, 0.45) if None)."""
+    (U(0.35, 0.7) if None)."""
     if layout is None:
         layout = ["rect", "L", "two_rooms", "three_rooms"][int(rng.choice(4, p=[0.35, 0.25, 0.25, 0.15]))]
     height = float(rng.uniform(2.4, 3.2) if height is None else height)
-    density = float(rng.uniform(0.2, 0.45) if furniture_density is None else furniture_density)
+    density = float(rng.uniform(0.35, 0.7) if furniture_density is None else furniture_density)
     rects, origin, grid = _rasterise(_make_rects(rng, layout))
     b = _Builder()
     for x0, y0, x1, y1, _ in rects:
@@ -423,11 +435,15 @@ def generate_scene(rng, layout=None, height=None, furniture_density=None):
     for rid in sorted(set(r[4] for r in rects)):
         room_rects = [r for r in rects if r[4] == rid]
         area = sum((r[2] - r[0]) * (r[3] - r[1]) for r in room_rects)
-        n_items = int(np.clip(round(area * density), 3, 30))
+        n_items = int(np.clip(round(area * density), 5, 45))
         for _ in range(n_items):
             k = int(rng.choice(len(_MAKERS), p=probs / probs.sum()))
             maker, _, p_wall = _MAKERS[k]
-            _place_item(rng, b, maker, p_wall, room_rects, origin, free, blocked, height)
+            pose = _place_item(rng, b, maker, p_wall, room_rects, origin, free, blocked, height)
+            if pose is not None and maker is _table:  # chairs around the table
+                for _ in range(int(rng.integers(0, 5))):
+                    _place_item(rng, b, _chair, 0.0, room_rects, origin, free, blocked, height,
+                                near=(pose[0], pose[1], pose[2], pose[3] * 0.8 + 0.3))
         for _ in range(int(rng.integers(0, 3))):  # ceiling lamps
             x0, y0, x1, y1, _ = room_rects[0]
             r = rng.uniform(0.1, 0.3)

@@ -110,7 +110,8 @@ class DepthSensor:
                 z = np.where(fly, z + lam * (back - z), z)
         for _ in range(rng.poisson(self.blobs)):
             cu, cv = rng.uniform(0, W), rng.uniform(0, H)
-            ru, rv = rng.uniform(1.5, W / 8), rng.uniform(1.5, H / 8)
+            ru = rng.uniform(1.0, W / 20)
+            rv = ru * rng.uniform(0.5, 2.0)
             uu, vv = np.meshgrid(np.arange(W), np.arange(H))
             keep &= ((uu - cu) / ru) ** 2 + ((vv - cv) / rv) ** 2 > 1
         if self.noise_scale > 0:

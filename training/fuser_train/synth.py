@@ -10,7 +10,7 @@ Settings (all optional; ``None`` = randomised from the seed):
                   (frames spread over a long walk); random 0.5 / 0.3 / 0.2.
   layout          'rect', 'L', 'two_rooms', 'three_rooms'.
   height          ceiling height in m (U(2.4, 3.2)).
-  furniture_density  items per m^2 of floor (U(0.2, 0.45)).
+  furniture_density  items per m^2 of floor (U(0.35, 0.7)).
   stride          pixel subsampling of the 640x480 image (default 4 -> 160x120 rays).
   max_range       sensor range limit in m (U(3.5, 5.0)).
   noise_scale     multiplier of the Kinect axial noise model (U(0.8, 1.3)).
@@ -33,19 +33,29 @@ from .sensor import DepthSensor
 from .trajectory import DT, camera_trajectory
 
 MODES = ("video", "loop", "sparse")
-_CAND_EVERY = 3          # candidate frames every 3 trajectory samples (0.3 s)
 
 
-def _coarse_views(scene, poses, sensor, rng):
-    """Low-resolution ideal renders (world points + depth images) used to estimate overlap."""
-    coarse = DepthSensor(fx=sensor.fx / 8, fy=sensor.fy / 8, cx=sensor.cx / 8, cy=sensor.cy / 8,
-                         width=80, height=60, stride=4, min_range=sensor.min_range,
-                         max_range=sensor.max_range)
-    views = []
-    for T in poses:
-        pts = coarse.render(scene, T, rng, ideal=True)
-        views.append(pts.astype(np.float64) @ T[:3, :3].T + T[:3, 3])
-    return views, coarse
+class _CoarseViews:
+    """Lazily rendered low-resolution ideal views (world points) used to estimate overlap."""
+
+    def __init__(self, scene, poses, sensor, rng):
+        self.scene, self.poses, self.rng = scene, poses, rng
+        self.cam = DepthSensor(fx=sensor.fx / 8, fy=sensor.fy / 8, cx=sensor.cx / 8, cy=sensor.cy / 8,
+                               width=80, height=60, stride=4, min_range=sensor.min_range,
+                               max_range=sensor.max_range)
+        self.cache = {}
+
+    def points(self, k):
+        if k not in self.cache:
+            T = self.poses[k]
+            pts = self.cam.render(self.scene, T, self.rng, ideal=True)
+            self.cache[k] = pts.astype(np.float64) @ T[:3, :3].T + T[:3, 3]
+        return self.cache[k]
+
+    def overlap(self, a, b):
+        pa, pb = self.points(a), self.points(b)
+        return 0.5 * (_visible_fraction(pa, self.poses[b], self.cam, pb) +
+                      _visible_fraction(pb, self.poses[a], self.cam, pa))
 
 
 def _visible_fraction(world_pts, T, cam, depth_world_pts):
@@ -77,36 +87,54 @@ def _visible_fraction(world_pts, T, cam, depth_world_pts):
     return float(seen.sum()) / len(world_pts)
 
 
-def _overlap_proxy(views, poses, cam, a, b):
-    return 0.5 * (_visible_fraction(views[a], poses[b], cam, views[b]) +
-                  _visible_fraction(views[b], poses[a], cam, views[a]))
+def _next_frame(views, cur, target, K, direction=1):
+    """First frame after (direction 1) or before (-1) ``cur`` whose estimated overlap with
+    ``cur`` drops to ``target``: exponential search over the offset, then bisection (overlap
+    falls roughly monotonically with the time offset)."""
+    def idx(off):
+        return cur + direction * off
+    limit = K - 1 - cur if direction > 0 else cur
+    if limit < 1:
+        return None
+    good, off = 0, 1
+    while off <= limit and views.overlap(cur, idx(off)) > target:
+        good, off = off, off * 2
+    if off > limit:
+        if views.overlap(cur, idx(limit)) > target:
+            return None
+        off = limit
+    while off - good > 1:
+        mid = (good + off) // 2
+        if views.overlap(cur, idx(mid)) > target:
+            good = mid
+        else:
+            off = mid
+    return idx(off)
 
 
-def _select_frames(rng, mode, n, views, poses, cam, lo, hi):
-    K = len(poses)
-    if mode == "sparse":
-        return np.sort(rng.choice(K, size=min(n, K), replace=False))
-    frames = [int(rng.integers(0, max(1, K // 6)))] if mode == "video" else [0]
-    cur = frames[0]
-    step = 0
+def _walk(rng, views, start, n, K, lo, hi, direction=1):
+    """``n`` frames from ``start`` stepping forward (or backward) in time by overlap targets."""
+    frames = [start]
     while len(frames) < n:
-        target = rng.uniform(lo, hi)
-        nxt = None
-        for k in range(1, K):
-            c = (cur + k) % K if mode == "loop" else cur + k
-            if c >= K:
-                break
-            if _overlap_proxy(views, poses, cam, cur, c) <= target:
-                nxt = c
-                break
-            nxt = c if k == 1 else nxt
-        if nxt is None or nxt in frames[-1:]:
-            # ran off the end of a video clip: continue from a random earlier frame (revisit)
+        cur = frames[-1]
+        nxt = _next_frame(views, cur, rng.uniform(lo, hi), K, direction)
+        if nxt is None:  # ran off the end of the clip: jump back to a random earlier frame
             nxt = int(rng.integers(0, K))
         frames.append(nxt)
-        cur = nxt
-        step += 1
-    return np.array(frames)
+    return frames
+
+
+def _select_frames(rng, mode, n, views, K, lo, hi):
+    if mode == "sparse":
+        return np.sort(rng.choice(K, size=min(n, K), replace=False))
+    if mode == "video":
+        return np.array(_walk(rng, views, int(rng.integers(0, max(1, K // 6))), n, K, lo, hi))
+    # loop: walk out from the start, and back from the end of the closed circuit, which
+    # returns to the start position and heading; the late frames revisit the early ones
+    n_out = max(1, int(round(n * rng.uniform(0.4, 0.7))))
+    out = _walk(rng, views, 0, n_out, K, lo, hi)
+    back = _walk(rng, views, K - 1, n - n_out, K, lo, hi, direction=-1) if n > n_out else []
+    return np.array(out + back[::-1])
 
 
 def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
@@ -131,10 +159,9 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
                                 noise_scale=settings.get("noise_scale"))
     duration = {"video": 4.0, "loop": 2.5, "sparse": 6.0}[mode] * num_scans + 6.0
     traj = camera_trajectory(scene, rng, duration, loop=(mode == "loop"))
-    cand = traj[::_CAND_EVERY]
-    views, cam = _coarse_views(scene, cand, sensor, rng)
-    frames = _select_frames(rng, mode, num_scans, views, cand, cam, lo, hi)
-    poses = cand[frames]
+    views = _CoarseViews(scene, traj, sensor, np.random.default_rng(rng.integers(1 << 62)))
+    frames = _select_frames(rng, mode, num_scans, views, len(traj), lo, hi)
+    poses = traj[frames]
     ideal = bool(settings.get("ideal", False))
     max_points = settings.get("max_points")
     clouds = []
@@ -147,7 +174,7 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
         poses = np.linalg.inv(poses[0]) @ poses
     seq = Sequence(clouds, poses, [f"scan_{i:03d}" for i in range(num_scans)])
     seq.meta = {"seed": int(seed), "num_scans": int(num_scans), "mode": mode, "layout": scene.layout,
-                "ceiling_height": round(scene.height, 3), "frames_time_s": [round(float(f) * _CAND_EVERY * DT, 2) for f in frames],
+                "ceiling_height": round(scene.height, 3), "frames_time_s": [round(float(f) * DT, 2) for f in frames],
                 "sensor": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in vars(sensor).items()},
                 "ideal": ideal, "max_points": max_points, "world_frame": world_frame,
                 "adjacent_overlap": [lo, hi], "boxes": int(len(scene.box_center)),

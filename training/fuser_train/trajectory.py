@@ -182,10 +182,12 @@ def camera_trajectory(scene, rng, duration, loop=False):
     heading = _smooth(heading, 8.0)
     look = sum(rng.uniform(0.2, 0.7) * np.sin(2 * np.pi * times / rng.uniform(5, 20) + rng.uniform(0, 2 * np.pi))
                for _ in range(2))
-    turns = _bumps(rng, times, 1 / 12, np.radians(40), np.radians(150), 0.5, 1.2, step=True)
-    if loop:  # come back facing roughly as at the start
-        turns -= (turns[-1] - turns[0]) * np.clip((times - times[-1] + 3) / 3, 0, 1)
+    turns = _bumps(rng, times, 1 / 12, np.radians(40), np.radians(150), 0.8, 2.0, step=True)
     yaw = heading + look + turns
+    yaw = yaw + _open_view_offset(scene, px, py, yaw, rng)
+    if loop:  # end the circuit looking as at the start
+        ramp = np.clip((times - times[-1] + 4.0) / 4.0, 0, 1)
+        yaw += (np.angle(np.exp(1j * (yaw[0] - yaw[-1])))) * ramp
     pitch = (np.radians(rng.uniform(-25, 5)) + np.radians(rng.uniform(2, 8)) * np.sin(
         2 * np.pi * times / rng.uniform(6, 15) + rng.uniform(0, 6.3)) +
         _bumps(rng, times, 1 / 20, np.radians(10), np.radians(30), 1.5, 3.0))
@@ -195,6 +197,25 @@ def camera_trajectory(scene, rng, duration, loop=False):
     z = np.clip(rng.uniform(1.2, 1.7) + rng.uniform(0, 0.15) * np.sin(
         2 * np.pi * times / rng.uniform(5, 15) + rng.uniform(0, 6.3)), 1.0, min(2.0, scene.height - 0.3))
     return poses_from_angles(np.stack([px, py, z], 1), yaw, pitch, roll)
+
+
+def _open_view_offset(scene, px, py, yaw, rng):
+    """Yaw correction (K,) turning the camera away from nearby walls/furniture: among offsets
+    within +-90 deg, prefer the one with the longest free horizontal line of sight (capped at
+    3.5 m), penalising large offsets; smoothed over ~1.5 s."""
+    offsets = np.radians(np.arange(-90, 91, 15))
+    steps = np.arange(0.2, 3.51, 0.1)
+    ang = yaw[:, None] + offsets[None, :]                                     # (K, O)
+    x = px[:, None, None] + np.cos(ang)[:, :, None] * steps[None, None, :]    # (K, O, S)
+    y = py[:, None, None] + np.sin(ang)[:, :, None] * steps[None, None, :]
+    i = np.clip(((x - scene.origin[0]) / 0.05).astype(int), 0, scene.blocked.shape[0] - 1)
+    j = np.clip(((y - scene.origin[1]) / 0.05).astype(int), 0, scene.blocked.shape[1] - 1)
+    hit = scene.blocked[i, j]
+    first = np.where(hit.any(axis=2), hit.argmax(axis=2), len(steps))
+    sight = np.concatenate([steps, [3.6]])[first]                             # (K, O)
+    score = sight - rng.uniform(0.4, 1.2) * np.abs(offsets)[None, :]
+    best = offsets[np.argmax(score, axis=1)]
+    return _smooth(best, 15.0)
 
 
 def poses_from_angles(pos, yaw, pitch, roll):
