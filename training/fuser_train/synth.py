@@ -147,7 +147,8 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     if num_scans < 1:
         raise ValueError(f"num_scans must be >= 1, got {num_scans}")
     rng = np.random.default_rng(seed)
-    mode = settings.get("mode") or MODES[int(rng.choice(3, p=[0.5, 0.3, 0.2]))]
+    u = rng.random()
+    mode = settings.get("mode") or ("video" if u < 0.5 else "loop" if u < 0.8 else "sparse")
     if mode not in MODES:
         raise ValueError(f"unknown mode '{mode}' (want one of {MODES})")
     world_frame = settings.get("world_frame", "first")

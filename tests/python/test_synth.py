@@ -1,0 +1,143 @@
+"""Synthetic indoor sequence generator: determinism, GT consistency, overlap mix, sizes, CLI."""
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from fuser_train.data import load_folder
+from fuser_train.overlap import nn_distance, overlap_matrix
+from fuser_train.synth import generate_sequence
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def test_same_seed_identical_and_different_seeds_differ():
+    a = generate_sequence(7, 4)
+    b = generate_sequence(7, 4)
+    c = generate_sequence(8, 4)
+    assert len(a) == 4 and a.names == ["scan_000", "scan_001", "scan_002", "scan_003"]
+    for x, y in zip(a.clouds, b.clouds):
+        assert x.dtype == np.float32 and x.shape[1] == 3
+        assert np.array_equal(x, y)
+    assert np.array_equal(a.poses, b.poses)
+    assert a.poses.dtype == np.float64 and a.poses.shape == (4, 4, 4)
+    assert not (len(a.clouds[0]) == len(c.clouds[0]) and np.array_equal(a.clouds[0], c.clouds[0]))
+    assert not np.allclose(a.poses[1:], c.poses[1:])
+
+
+def test_poses_rigid_and_world_frames():
+    seq = generate_sequence(11, 5)
+    assert np.allclose(seq.poses[0], np.eye(4))  # world = first camera by default
+    for T in seq.poses:
+        R = T[:3, :3]
+        assert np.allclose(R @ R.T, np.eye(3), atol=1e-9) and np.isclose(np.linalg.det(R), 1.0)
+        assert np.allclose(T[3], [0, 0, 0, 1])
+    room = generate_sequence(11, 5, world_frame="room")
+    heights = room.poses[:, 2, 3]
+    assert np.all((heights >= 1.0 - 1e-9) & (heights <= 2.0 + 1e-9))  # camera 1-2 m above the floor
+    # camera convention: y (down) points mostly along -z_world
+    assert np.all(room.poses[:, 2, 1] < -0.5)
+    rel_room = np.linalg.inv(room.poses[0]) @ room.poses
+    assert np.allclose(rel_room, seq.poses, atol=1e-9)
+    for x, y in zip(seq.clouds, room.clouds):
+        assert np.array_equal(x, y)
+
+
+def _gt_residual(seq, pairs, radius=0.1):
+    world = seq.world_clouds()
+    meds = []
+    for i, j in pairs:
+        d = nn_distance(world[i], world[j], radius)
+        ok = np.isfinite(d)
+        if ok.mean() > 0.3:
+            meds.append((np.median(d[ok]), np.median(np.linalg.norm(seq.clouds[i][ok], axis=1))))
+    return meds
+
+
+def test_gt_poses_put_scans_on_the_same_surfaces():
+    # exact depth: residual is only the sampling spacing (stride 4 at ~2-3 m: ~2 cm grid)
+    ideal = generate_sequence(3, 6, ideal=True, mode="video")
+    meds = _gt_residual(ideal, [(i, i + 1) for i in range(5)])
+    assert len(meds) >= 3
+    assert max(m for m, _ in meds) < 0.012
+    # noisy sensor: within 2x the Kinect noise level at the typical range (plus the same spacing)
+    noisy = generate_sequence(3, 6, mode="video", noise_scale=1.0)
+    meds = _gt_residual(noisy, [(i, i + 1) for i in range(5)])
+    assert len(meds) >= 3
+    for med, rng_med in meds:
+        sigma = 0.0012 + 0.0019 * (rng_med - 0.4) ** 2
+        assert med < 2 * sigma, (med, rng_med, sigma)
+    # wrong poses must not fit: the same scans with reversed pose order barely overlap
+    wrong = generate_sequence(3, 6, ideal=True, mode="video")
+    ov_ok = overlap_matrix(wrong, radius=0.03, max_points=1500)
+    wrong.poses = wrong.poses[::-1].copy()
+    ov_bad = overlap_matrix(wrong, radius=0.03, max_points=1500)
+    adj_ok = np.mean([ov_ok[i, i + 1] for i in range(5)])
+    adj_bad = np.mean([ov_bad[i, i + 1] for i in range(5) if i + 1 != 5 - i])
+    assert adj_ok > 0.4 and adj_bad < 0.5 * adj_ok, (adj_ok, adj_bad)
+
+
+def test_overlap_mix_over_seeds():
+    adjacent, far = [], []
+    for seed in range(100, 110):
+        seq = generate_sequence(seed, 6)
+        ov = overlap_matrix(seq, radius=0.05, max_points=1500)
+        ov = 0.5 * (ov + ov.T)
+        if seq.meta["mode"] != "sparse":
+            adjacent += [ov[i, i + 1] for i in range(len(seq) - 1)]
+        far.append(ov[0, len(seq) // 2:].min())
+    adjacent = np.array(adjacent)
+    in_range = np.mean((adjacent >= 0.25) & (adjacent <= 0.95))
+    assert in_range >= 0.7, np.round(adjacent, 2)
+    assert np.mean(np.array(far) < 0.05) >= 0.3, np.round(far, 2)  # some far pairs ~ 0 overlap
+
+
+def test_point_counts_and_ranges():
+    counts = []
+    for seed in (200, 201, 202):
+        seq = generate_sequence(seed, 4)
+        for c in seq.clouds:
+            counts.append(len(c))
+            z = c[:, 2]
+            assert z.min() > 0.29 and z.max() < 5.0 + 1e-3  # sensor range window, camera frame
+            assert np.isfinite(c).all()
+    counts = np.array(counts)
+    assert np.median(counts) > 5000 and np.median(counts) < 20000, counts
+    assert counts.min() > 500
+
+
+def test_speed_8_scans():
+    generate_sequence(0, 2)  # warm-up imports / caches
+    t0 = time.time()
+    generate_sequence(300, 8)
+    assert time.time() - t0 < 5.0  # ~0.5 s on an idle core; generous for a loaded CI box
+
+
+def test_settings_validation():
+    with pytest.raises(ValueError, match="unknown settings"):
+        generate_sequence(1, 3, colour=True)
+    with pytest.raises(ValueError, match="mode"):
+        generate_sequence(1, 3, mode="teleport")
+    with pytest.raises(ValueError, match="num_scans"):
+        generate_sequence(1, 0)
+
+
+def test_cli_writes_loadable_folder(tmp_path):
+    out = tmp_path / "seq"
+    env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"))
+    res = subprocess.run([sys.executable, "-m", "fuser_train.synth", "--seed", "5", "--scans", "3",
+                          "--max-points", "2000", "--out", str(out), "--stats"],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "overlap" in res.stdout
+    seq = load_folder(out)
+    ref = generate_sequence(5, 3, max_points=2000)
+    assert len(seq) == 3 and all(len(c) <= 2000 for c in seq.clouds)
+    for a, b in zip(seq.clouds, ref.clouds):
+        assert np.array_equal(a, b)
+    assert np.allclose(seq.poses, ref.poses, atol=1e-12)
+    text = (out / "SOURCE.md").read_text()
+    assert "seed 5" in text and "Sensor" in text
