@@ -1,0 +1,109 @@
+"""Training data pipeline: sequences -> augmented, voxelised minibatches (ModelBatch, Targets).
+
+Sequences come from a generator `gen(seed, num_scans) -> data.Sequence` (synth.generate_sequence
+by default), either fresh every time or from a fixed pool of long sequences that is sampled in
+windows of consecutive scans. Augmentation keeps the world fixed: each scan's points get a random
+rigid A_i and its GT pose becomes T_i A_i^-1; then one random global transform W of the world
+(T_i <- W T_i; the losses are gauge-invariant, so this only guards against gauge leaks)."""
+from dataclasses import dataclass
+from typing import Callable, List, Optional
+
+import numpy as np
+import torch
+
+from .batch import ModelBatch, VoxelScan, make_batch, voxelize
+from .losses import Targets, make_targets
+from .se3 import random_rotation, se3_inv
+
+
+@dataclass
+class AugmentSettings:
+    scan_rot_deg: float = 20.0     # max angle of the per-scan random rotation (random axis)
+    scan_trans_m: float = 0.5      # per-scan random translation, uniform in [-x, x]^3
+    world_rot_deg: float = 180.0
+    world_trans_m: float = 5.0
+
+
+def augment(clouds, poses, rng: np.random.Generator, aug: AugmentSettings):
+    out_c, out_p = [], []
+    W = np.eye(4)
+    W[:3, :3] = random_rotation(rng, np.radians(aug.world_rot_deg))
+    W[:3, 3] = rng.uniform(-aug.world_trans_m, aug.world_trans_m, 3)
+    for c, T in zip(clouds, poses):
+        A = np.eye(4)
+        A[:3, :3] = random_rotation(rng, np.radians(aug.scan_rot_deg))
+        A[:3, 3] = rng.uniform(-aug.scan_trans_m, aug.scan_trans_m, 3)
+        p = np.asarray(c, np.float64)
+        out_c.append((p @ A[:3, :3].T + A[:3, 3]).astype(np.float32))
+        out_p.append(W @ T @ se3_inv(A))
+    return out_c, np.stack(out_p)
+
+
+@dataclass
+class PreparedSequence:
+    scans: List[VoxelScan]
+    poses: np.ndarray  # (n, 4, 4)
+
+
+def prepare_sequence(clouds, poses, voxel: float, rng: Optional[np.random.Generator],
+                     aug: Optional[AugmentSettings]) -> PreparedSequence:
+    if rng is not None and aug is not None:
+        clouds, poses = augment(clouds, poses, rng, aug)
+    return PreparedSequence([VoxelScan(*voxelize(c, voxel)) for c in clouds], np.asarray(poses, np.float64))
+
+
+def collate(seqs: List[PreparedSequence], levels: int, seed: int = 0, max_points: int = 1024):
+    batch = make_batch([s.scans for s in seqs], levels)
+    scan_seq = [b for b, s in enumerate(seqs) for _ in s.scans]
+    tg = make_targets([s.poses for s in seqs], [[v.feats[:, 1:] for v in s.scans] for s in seqs],
+                      scan_seq, max_points, seed)
+    return batch, tg
+
+
+class SequenceSource:
+    """Draws training sequences: a fixed pool sampled in windows, or fresh generator calls."""
+
+    def __init__(self, gen: Callable, max_scans: int, pool_size: int = 0, seed: int = 0,
+                 min_scans: int = 2):
+        if max_scans < 2 or min_scans < 2 or min_scans > max_scans:
+            raise ValueError(f"need 2 <= min_scans <= max_scans, got {min_scans}, {max_scans}")
+        self.gen, self.max_scans, self.min_scans, self.seed = gen, max_scans, min_scans, seed
+        self.counter = 0
+        self.pool = [gen(seed + k, max_scans) for k in range(pool_size)]
+
+    def draw(self, rng: np.random.Generator, n: int):
+        if self.pool:
+            seq = self.pool[int(rng.integers(len(self.pool)))]
+            start = int(rng.integers(len(seq) - n + 1))
+            idx = range(start, start + n)
+            return [seq.clouds[k] for k in idx], seq.poses[list(idx)]
+        seq = self.gen(self.seed + 1_000_003 * (1 + self.counter), n)
+        self.counter += 1
+        return list(seq.clouds), seq.poses
+
+
+class BatchStream(torch.utils.data.IterableDataset):
+    """Endless minibatches; with a DataLoader worker this runs beside the training step."""
+
+    def __init__(self, source: SequenceSource, batch_seqs: int, voxel: float, levels: int,
+                 aug: Optional[AugmentSettings], seed: int):
+        super().__init__()
+        self.source, self.batch_seqs, self.voxel, self.levels = source, batch_seqs, voxel, levels
+        self.aug, self.seed = aug, seed
+        self.rng = np.random.default_rng(seed)
+
+    def next_batch(self):
+        rng = self.rng
+        n = int(rng.integers(self.source.min_scans, self.source.max_scans + 1))  # one length per step
+        seqs = []
+        for _ in range(self.batch_seqs):
+            clouds, poses = self.source.draw(rng, n)
+            seqs.append(prepare_sequence(clouds, poses, self.voxel, rng, self.aug))
+        return collate(seqs, self.levels, seed=int(rng.integers(2**31)))
+
+    def __iter__(self):
+        info = torch.utils.data.get_worker_info()
+        if info is not None:  # a worker: its own stream, decorrelated from the main one
+            self.rng = np.random.default_rng([self.seed, info.id + 1])
+        while True:
+            yield self.next_batch()

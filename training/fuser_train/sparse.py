@@ -1,0 +1,171 @@
+"""Sparse voxel tensors in plain PyTorch (MODEL_SPEC sections 1-2, MinkowskiEngine semantics).
+
+Coordinates carry a leading batch index (one index per scan of the whole minibatch), so many
+scans go through the encoder at once; they are kept sorted lexicographically by (b, x, y, z),
+which per scan is the spec's voxel order. Neighbour lookup hashes integer coordinates into
+int64 keys and finds them with sort + searchsorted.
+"""
+from dataclasses import dataclass
+from typing import List, Tuple
+
+import numpy as np
+import torch
+import torch.nn as nn
+
+# Offset index k = (dx+1) + 3*(dy+1) + 9*(dz+1): x fastest, 13 = centre.
+KERNEL_OFFSETS = np.array([[dx, dy, dz] for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
+                          dtype=np.int64)
+CENTRE = 13
+
+
+def voxelize(points: np.ndarray, voxel: float) -> Tuple[np.ndarray, np.ndarray]:
+    """(M,3) points -> voxel coords int32 [V,3] (lexicographically sorted) and feats float32
+    [V,4] = [1, mean x, mean y, mean z] (mean in float64)."""
+    pts = np.asarray(points)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"voxelize expects points of shape (M, 3), got {pts.shape}")
+    if not (voxel > 0):
+        raise ValueError(f"voxel size must be > 0, got {voxel}")
+    pts = pts.astype(np.float64)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    if len(pts) == 0:
+        return np.zeros((0, 3), np.int32), np.zeros((0, 4), np.float32)
+    c = np.floor(pts / float(voxel))
+    if np.abs(c).max() >= 2**31 - 1:
+        raise ValueError("voxel coordinates overflow int32 (points too far away for this voxel size)")
+    c = c.astype(np.int64)
+    order = np.lexsort((c[:, 2], c[:, 1], c[:, 0]))
+    c = c[order]
+    pts = pts[order]
+    new = np.ones(len(c), dtype=bool)
+    new[1:] = np.any(c[1:] != c[:-1], axis=1)
+    starts = np.flatnonzero(new)
+    counts = np.diff(np.append(starts, len(c)))
+    sums = np.add.reduceat(pts, starts, axis=0)
+    feats = np.empty((len(starts), 4), np.float32)
+    feats[:, 0] = 1.0
+    feats[:, 1:] = (sums / counts[:, None]).astype(np.float32)
+    return c[starts].astype(np.int32), feats
+
+
+class CoordHash:
+    """Injective int64 keys for (b, x, y, z) within a padded bounding box; key order equals
+    lexicographic order, so sorted coordinates have sorted keys."""
+
+    def __init__(self, coords: torch.Tensor, margin: int):
+        xyz = coords[:, 1:]
+        self.origin = xyz.min(0).values - margin
+        self.extent = xyz.max(0).values - self.origin + margin + 1
+        nb = int(coords[:, 0].max()) + 1
+        total = float(nb)
+        for e in self.extent.tolist():
+            total *= float(e)
+        if total >= 2.0**62:
+            raise ValueError("scan extent too large for the coordinate hash (int64 keys)")
+
+    def keys(self, coords: torch.Tensor) -> torch.Tensor:
+        r = coords[:, 1:] - self.origin
+        ex, ey, ez = self.extent[0], self.extent[1], self.extent[2]
+        return ((coords[:, 0] * ex + r[:, 0]) * ey + r[:, 1]) * ez + r[:, 2]
+
+    def decode(self, keys: torch.Tensor) -> torch.Tensor:
+        ex, ey, ez = self.extent[0], self.extent[1], self.extent[2]
+        z = keys % ez
+        rest = keys // ez
+        y = rest % ey
+        rest = rest // ey
+        x = rest % ex
+        b = rest // ex
+        return torch.stack([b, x + self.origin[0], y + self.origin[1], z + self.origin[2]], dim=1)
+
+
+def _lookup(sorted_keys: torch.Tensor, query: torch.Tensor):
+    """Index of each query key in sorted_keys and a found mask."""
+    if sorted_keys.numel() == 0:
+        return torch.zeros_like(query), torch.zeros_like(query, dtype=torch.bool)
+    idx = torch.searchsorted(sorted_keys, query).clamp_max(sorted_keys.numel() - 1)
+    return idx, sorted_keys[idx] == query
+
+
+KernelMap = List[Tuple[torch.Tensor, torch.Tensor]]  # per offset k: (input rows, output rows)
+
+
+@dataclass
+class EncoderMaps:
+    """Coordinates of every encoder stride and the kernel maps of its convolutions."""
+    coords: List[torch.Tensor]     # coords[l]: int64 [V_l, 4] at tensor stride 2^l
+    same: List[KernelMap]          # same[l]: stride-1 conv at stride 2^l
+    down: List[KernelMap]          # down[l]: stride-2 conv from stride 2^l to 2^(l+1)
+
+    def to(self, device) -> "EncoderMaps":
+        mv = lambda km: [(a.to(device), b.to(device)) for a, b in km]
+        return EncoderMaps([c.to(device) for c in self.coords], [mv(k) for k in self.same],
+                           [mv(k) for k in self.down])
+
+
+def build_encoder_maps(coords: torch.Tensor, levels: int) -> EncoderMaps:
+    """coords: int64 [V, 4] (b, x, y, z) sorted lexicographically, unique, stride 1."""
+    if coords.ndim != 2 or coords.shape[1] != 4:
+        raise ValueError(f"coords must have shape (V, 4) [b, x, y, z], got {tuple(coords.shape)}")
+    coords = coords.to(torch.int64)
+    offsets = torch.from_numpy(KERNEL_OFFSETS).to(coords.device)
+    S = 1 << levels
+    if coords.shape[0] == 0:
+        empty = (torch.zeros(0, dtype=torch.int64), torch.zeros(0, dtype=torch.int64))
+        return EncoderMaps([coords] * (levels + 1), [[empty] * 27] * (levels + 1), [[empty] * 27] * levels)
+    h = CoordHash(coords, margin=2 * S)
+    all_coords, same, down = [coords], [], []
+    for level in range(levels + 1):
+        s = 1 << level
+        cur = all_coords[-1]
+        keys = h.keys(cur)
+        same.append(_kernel_map(h, keys, cur, offsets * s))
+        if level == levels:
+            break
+        s_out = 2 * s
+        parent = cur.clone()
+        parent[:, 1:] = torch.div(cur[:, 1:], s_out, rounding_mode="floor") * s_out
+        out_keys = torch.unique(h.keys(parent), sorted=True)
+        out = h.decode(out_keys)
+        down.append(_kernel_map(h, keys, out, offsets * s))
+        all_coords.append(out)
+    return EncoderMaps(all_coords, same, down)
+
+
+def _kernel_map(h: CoordHash, in_keys: torch.Tensor, out_coords: torch.Tensor, offsets: torch.Tensor) -> KernelMap:
+    kmap = []
+    for k in range(27):
+        q = out_coords.clone()
+        q[:, 1:] += offsets[k]
+        idx, found = _lookup(in_keys, h.keys(q))
+        out_rows = torch.nonzero(found, as_tuple=False).squeeze(1)
+        kmap.append((idx[out_rows], out_rows))
+    return kmap
+
+
+class SparseConv(nn.Module):
+    """3x3x3 sparse convolution without bias; weight [27, Cin, Cout] (MODEL_SPEC layout)."""
+
+    def __init__(self, cin: int, cout: int):
+        super().__init__()
+        self.weight = nn.Parameter(torch.randn(27, cin, cout) * np.sqrt(2.0 / (27 * cin)))
+
+    def forward(self, x: torch.Tensor, kmap: KernelMap, n_out: int) -> torch.Tensor:
+        W = self.weight
+        rows_in, rows_out = kmap[CENTRE]
+        if rows_in.numel() == n_out == x.shape[0] and _is_identity(rows_in, rows_out):
+            out = x @ W[CENTRE]  # stride-1 conv: the centre offset maps every row to itself
+            skip = CENTRE
+        else:
+            out = x.new_zeros(n_out, W.shape[2])
+            skip = -1
+        for k, (rows_in, rows_out) in enumerate(kmap):
+            if k == skip or rows_in.numel() == 0:
+                continue
+            out.index_add_(0, rows_out, x.index_select(0, rows_in) @ W[k])
+        return out
+
+
+def _is_identity(rows_in: torch.Tensor, rows_out: torch.Tensor) -> bool:
+    n = rows_in.numel()
+    return bool(rows_in[0] == 0) and bool(rows_in[-1] == n - 1) and bool(torch.equal(rows_in, rows_out))

@@ -1,0 +1,215 @@
+"""Train FUSER (DESIGN section 7).
+
+  PYTHONPATH=training python3 -m fuser_train.train --config small --run training/runs/r1 \
+      --minutes 60 [--device cuda] [--resume] [--init-from-pi3 model.safetensors]
+
+AdamW with linear warm-up then linear decay (over --steps or the --minutes budget, whichever
+ends first), gradient clipping, one sequence length per step in [min_scans, max_scans], several
+sequences per step. Writes DIR/ckpt.pt (model + optimiser + RNG state) every --ckpt-minutes,
+DIR/log.jsonl (losses, validation RR) and a progress line."""
+import argparse
+import json
+import os
+import random
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .config import ModelConfig
+from .losses import total_loss
+from .model import Fuser
+from .pipeline import AugmentSettings, BatchStream, SequenceSource
+from .validate import Validator
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def default_data_dir() -> str:
+    return os.environ.get("PCL_FUSER_SHARED_DATA", str(REPO_ROOT.parent / "shared" / "data"))
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", default="small", help="tiny | small | large")
+    ap.add_argument("--run", required=True, help="run directory (checkpoint, log)")
+    ap.add_argument("--resume", action="store_true", help="continue from DIR/ckpt.pt")
+    ap.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget of this invocation")
+    ap.add_argument("--steps", type=int, default=100000, help="schedule length in steps")
+    ap.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = all cores)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--lr", type=float, default=5e-4)
+    ap.add_argument("--min-lr", type=float, default=1e-6)
+    ap.add_argument("--weight-decay", type=float, default=0.05)
+    ap.add_argument("--warmup", type=int, default=300, help="linear warm-up steps")
+    ap.add_argument("--clip", type=float, default=1.0, help="gradient-norm clip (0 = off)")
+    ap.add_argument("--batch", type=int, default=4, help="sequences per step")
+    ap.add_argument("--min-scans", type=int, default=2)
+    ap.add_argument("--max-scans", type=int, default=8)
+    ap.add_argument("--pool", type=int, default=0, help="fixed pool of sequences (0 = fresh every time)")
+    ap.add_argument("--workers", type=int, default=1, help="DataLoader workers generating batches (0 = inline)")
+    ap.add_argument("--synth-settings", default="{}", help="JSON kwargs for synth.generate_sequence")
+    ap.add_argument("--ls-init", type=float, default=0.1, help="LayerScale init (pi3 uses 0.01)")
+    ap.add_argument("--world-weight", type=float, default=0.3, help="weight of the world-head loss (0 = off)")
+    ap.add_argument("--world-alpha", type=float, default=0.05, help="confidence regulariser alpha")
+    ap.add_argument("--aug-scan-rot", type=float, default=20.0, help="per-scan random rotation, max degrees")
+    ap.add_argument("--aug-scan-trans", type=float, default=0.5, help="per-scan random translation, metres")
+    ap.add_argument("--no-aug", action="store_true")
+    ap.add_argument("--init-from-pi3", default=None, help="pi3 model.safetensors for the aggregator")
+    ap.add_argument("--val-every", type=int, default=500)
+    ap.add_argument("--val-seeds", type=int, default=8, help="held-out synthetic sequences")
+    ap.add_argument("--val-scans", type=int, default=4)
+    ap.add_argument("--data-dir", default=default_data_dir(), help="real folders for validation ('' = none)")
+    ap.add_argument("--ckpt-minutes", type=float, default=5.0)
+    ap.add_argument("--log-every", type=int, default=10)
+    return ap
+
+
+def lr_at(step: int, progress: float, a) -> float:
+    if step < a.warmup:
+        return a.lr * (step + 1) / a.warmup
+    return max(a.min_lr, a.lr * (1.0 - progress))
+
+
+def rng_state():
+    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state(),
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None}
+
+
+def set_rng_state(s):
+    random.setstate(s["python"])
+    np.random.set_state(s["numpy"])
+    torch.set_rng_state(s["torch"])
+    if s.get("cuda") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(s["cuda"])
+
+
+def save_checkpoint(path: Path, model, opt, state: dict, stream_rng, args):
+    ck = {"model": model.state_dict(), "config": model.cfg.to_dict(), "optimizer": opt.state_dict(),
+          "rng": rng_state(), "stream_rng": stream_rng.bit_generator.state, "args": vars(args), **state}
+    tmp = path.with_suffix(".tmp")
+    torch.save(ck, tmp)
+    os.replace(tmp, path)
+
+
+def default_generator(settings: dict):
+    from . import synth
+
+    def gen(seed, n):
+        return synth.generate_sequence(seed, n, **settings)
+    return gen
+
+
+def train(args, generator=None, log=print):
+    """Runs one training invocation; returns a dict with the step count and last losses."""
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+    if args.device == "cuda" and not torch.cuda.is_available():
+        raise ValueError("--device cuda requested but CUDA is not available")
+    dev = torch.device(args.device)
+    run = Path(args.run)
+    run.mkdir(parents=True, exist_ok=True)
+    ckpt_path = run / "ckpt.pt"
+    random.seed(args.seed); np.random.seed(args.seed); torch.manual_seed(args.seed)
+
+    cfg = ModelConfig.preset(args.config)
+    ck = None
+    if args.resume:
+        if not ckpt_path.exists():
+            raise ValueError(f"--resume: no checkpoint at {ckpt_path}")
+        ck = torch.load(ckpt_path, map_location="cpu")
+        cfg = ModelConfig.from_dict(ck["config"])
+    model = Fuser(cfg, ls_init=args.ls_init)
+    if args.init_from_pi3 and ck is None:
+        from .pi3_transfer import init_from_pi3_file
+        n = len(init_from_pi3_file(model, args.init_from_pi3))
+        log(f"initialised {n} tensors from pi3 checkpoint {args.init_from_pi3}")
+    model.to(dev)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
+    step, elapsed_before = 0, 0.0
+    if ck is not None:
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        step, elapsed_before = ck["step"], ck["elapsed"]
+        set_rng_state(ck["rng"])
+
+    gen = generator or default_generator(json.loads(args.synth_settings))
+    aug = None if args.no_aug else AugmentSettings(args.aug_scan_rot, args.aug_scan_trans)
+    source = SequenceSource(gen, args.max_scans, args.pool, args.seed, args.min_scans)
+    stream = BatchStream(source, args.batch, cfg.voxel, cfg.levels, aug, args.seed + 7919 * (step + 1))
+    if ck is not None and "stream_rng" in ck and args.workers == 0:
+        stream.rng.bit_generator.state = ck["stream_rng"]
+        source.counter = ck.get("source_counter", 0)
+    if args.workers > 0:
+        torch.multiprocessing.set_sharing_strategy("file_system")
+        batches = iter(torch.utils.data.DataLoader(stream, batch_size=None, num_workers=args.workers,
+                                                   persistent_workers=True, prefetch_factor=2))
+    else:
+        batches = iter(stream)
+    validator = Validator(gen, cfg, args.val_seeds, args.val_scans, args.data_dir, seed=10_000_000 + args.seed)
+
+    log_f = open(run / "log.jsonl", "a")
+    t_start = time.time()
+    t_ckpt = t_start
+    budget = args.minutes * 60.0
+    last = {}
+    ema = None
+    while step < args.steps and time.time() - t_start < budget:
+        t0 = time.time()
+        batch, tg = next(batches)
+        t_data = time.time() - t0
+        batch, tg = batch.to(dev), tg.to(dev)
+        progress = max(step / args.steps, (elapsed_before + time.time() - t_start) / max(budget + elapsed_before, 1e-9))
+        lr = lr_at(step, progress, args)
+        for g in opt.param_groups:
+            g["lr"] = lr
+        model.train()
+        out = model(batch)
+        parts = total_loss(out, tg, args.world_weight, args.world_alpha)
+        opt.zero_grad(set_to_none=True)
+        parts["loss"].backward()
+        gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), args.clip if args.clip > 0 else float("inf"))
+        if not torch.isfinite(parts["loss"]) or not torch.isfinite(gnorm):
+            raise FloatingPointError(f"non-finite loss or gradient at step {step}")
+        opt.step()
+        step += 1
+        last = {k: float(v) for k, v in parts.items()}
+        ema = last["loss"] if ema is None else 0.95 * ema + 0.05 * last["loss"]
+        dt = time.time() - t0
+        if step % args.log_every == 0 or step == 1:
+            rec = {"step": step, "time": round(elapsed_before + time.time() - t_start, 2), "lr": lr,
+                   "step_s": round(dt, 3), "data_s": round(t_data, 3), "grad_norm": float(gnorm),
+                   "scans": batch.num_scans, **{k: round(v, 5) for k, v in last.items()}}
+            log_f.write(json.dumps(rec) + "\n"); log_f.flush()
+            log(f"step {step} loss {last['loss']:.4f} (ema {ema:.4f}) rot {last['rot_deg']:.1f} deg "
+                f"trans {last['trans']:.3f} world {last.get('world_l1', float('nan')):.3f} "
+                f"gnorm {float(gnorm):.3f} lr {lr:.2e} {dt:.2f} s/step (data {t_data:.2f})")
+        if args.val_every > 0 and step % args.val_every == 0:
+            val = validator.run(model, dev)
+            log_f.write(json.dumps({"step": step, "val": val}) + "\n"); log_f.flush()
+            log(f"val step {step}: " + ", ".join(f"{k} RR {v.get('RR', float('nan')):.1f}" for k, v in val.items()))
+        if time.time() - t_ckpt > args.ckpt_minutes * 60.0:
+            save_checkpoint(ckpt_path, model, opt, {"step": step, "elapsed": elapsed_before + time.time() - t_start,
+                                                    "source_counter": source.counter}, stream.rng, args)
+            t_ckpt = time.time()
+    save_checkpoint(ckpt_path, model, opt, {"step": step, "elapsed": elapsed_before + time.time() - t_start,
+                                            "source_counter": source.counter}, stream.rng, args)
+    log_f.close()
+    return {"step": step, "last": last, "ema": ema}
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        res = train(args)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    print(f"done: {res['step']} steps, last loss {res['last'].get('loss', float('nan')):.4f}")
+
+
+if __name__ == "__main__":
+    main()
