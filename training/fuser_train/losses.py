@@ -89,7 +89,8 @@ def world_loss(world: torch.Tensor, sp_pos: torch.Tensor, sp_scan: torch.Tensor,
     """Gauge-aligned confidence-weighted L1 of the world head (pi3 / DUSt3R style).
 
     Per sequence: fit the rigid G (weighted Kabsch, detached) mapping the GT world positions of
-    its superpoints onto the predictions, then mean of conf * |G X_gt - X^|_1 - alpha log conf
+    its superpoints onto the predictions, then mean of conf * ||G X_gt - X^|| - alpha log conf (an L1 loss on
+    the point distances)
     with conf = sigmoid(logit)."""
     X = world[:, :3].to(torch.float64)
     conf = torch.sigmoid(world[:, 3].to(torch.float64))
@@ -103,7 +104,8 @@ def world_loss(world: torch.Tensor, sp_pos: torch.Tensor, sp_scan: torch.Tensor,
             continue
         Rg, tgg = kabsch_torch(Xg[m], X[m].detach(), conf[m].detach())
         aligned[m] = Xg[m] @ Rg.T + tgg
-    res = (aligned - X).abs().sum(-1)
+    # Euclidean distance, not the per-axis L1: that one depends on the orientation of the gauge.
+    res = (aligned - X).norm(dim=-1)
     per = conf * res - alpha * torch.log(conf.clamp_min(1e-12))
     return {"loss": _per_seq_mean(per, seq, num_seqs), "world_l1": _per_seq_mean(res.detach(), seq, num_seqs)}
 
