@@ -1,0 +1,60 @@
+#pragma once
+// The classical multiview registration pipeline (DESIGN section 8) and the refinement hook the
+// hybrid fuser+icp method reuses.
+//
+//   register_classical: preprocess (voxel, normals, FPFH) -> pose graph (full | pruned | sparse:
+//     FPFH matching + RANSAC + point-to-plane ICP per pair) -> robust synchronisation (spectral
+//     init, IRLS rotation averaging, least-squares translations, outlier-edge rejection) ->
+//     joint multiview ICP -> AlignResult gauge-fixed to the reference.
+//   refine_with_pairs: coarse-to-fine ICP on given pairs from initial poses -> reject diverged
+//     edges -> robust synchronisation -> joint multiview ICP; scans whose edges all fail keep
+//     their initial pose (reported).
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pcl_fuser/core/result.hpp"
+#include "pcl_fuser/core/types.hpp"
+
+namespace pcl_fuser::classical {
+
+struct ClassicalOptions {
+  std::string graph = "full";     ///< full | pruned | sparse
+  double voxel = 0.0;             ///< metres; 0 = auto_voxel (scale-aware)
+  int threads = 0;                ///< <= 0: all cores
+  int reference = 0;
+  std::uint64_t seed = 0;
+  int sparse_neighbors = 2;
+  double min_score = 0.08;        ///< pair overlap score needed to enter the synchronisation
+  double prune_score = 0.2;       ///< pruned graph: stricter threshold
+  std::string robust_loss = "cauchy";  ///< synchronisation IRLS kernel: l2 | huber | l1 | cauchy
+  int ransac_iterations = 100000;
+  int multiview_icp_iterations = 12;   ///< 0 = skip the joint refinement
+  ProgressCallback progress;
+};
+
+/// Registers the scans (each in its sensor frame). Throws InvalidInput on unusable input
+/// (fewer than 2 scans, a scan without finite points, bad reference/graph/voxel).
+AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalOptions& opt);
+
+struct RefineOptions {
+  double voxel = 0.0;                        ///< metres; 0 = auto_voxel
+  int threads = 0;
+  int reference = 0;
+  double max_correspondence_distance = 0.0;  ///< first ICP stage (m); 0 = 10 voxels
+  int iterations = 15;                       ///< per ICP stage
+  double min_score = 0.1;                    ///< overlap score below: edge rejected
+  double max_rotation_change_deg = 30.0;     ///< ICP moved the pair more than this: diverged
+  double max_translation_change = 0.0;       ///< metres; 0 = 2 x max_correspondence_distance
+  int multiview_icp_iterations = 8;
+  std::string robust_loss = "cauchy";
+  ProgressCallback progress;
+};
+
+/// ICP refinement of `initial` (scan -> world, any gauge) on the candidate pairs (i, j).
+/// Output poses are gauge-fixed to the reference, whose initial pose must be valid.
+AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& initial,
+                              const std::vector<std::pair<int, int>>& pairs, const RefineOptions& opt);
+
+}  // namespace pcl_fuser::classical

@@ -1,0 +1,53 @@
+#pragma once
+// Which pairs to register and running them: `full` (all N(N-1)/2 pairs), `pruned` (full, then
+// edges below a score dropped) and `sparse` (k most similar scans by a global descriptor plus a
+// spanning tree, augmented until the verified graph is connected). Pairs run in parallel with
+// OpenMP (dynamic schedule), each with its own seed, so results do not depend on thread count.
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pcl_fuser/classical/pairwise.hpp"
+#include "pcl_fuser/core/result.hpp"
+
+namespace pcl_fuser::classical {
+
+struct GraphOptions {
+  std::string graph = "full";  ///< full | pruned | sparse
+  int sparse_neighbors = 2;    ///< sparse: k most similar scans per scan
+  double min_score = 0.08;     ///< edges below never reach the synchronisation (any graph)
+  double prune_score = 0.2;    ///< pruned: edges below this are dropped
+  double good_score = 0.2;     ///< sparse: an edge this good counts as verified for connectivity
+  int threads = 0;
+  std::uint64_t seed = 0;
+  ProgressCallback progress;
+};
+
+struct PoseGraph {
+  std::vector<PairResult> pairs;          ///< every registered pair, in registration order
+  std::vector<bool> usable;               ///< per pair: enters the synchronisation
+  std::size_t num_pair_registrations = 0;
+  std::vector<std::string> warnings;
+};
+
+/// All pairs i < j.
+std::vector<std::pair<int, int>> all_pairs(int n);
+
+/// Chi-squared distance between two L1-normalised histograms.
+double descriptor_distance(const Eigen::VectorXf& a, const Eigen::VectorXf& b);
+
+/// k nearest scans by descriptor distance, united with the minimum spanning tree of the
+/// descriptor-distance graph (so the candidate graph is connected). Sorted (i, j), i < j.
+std::vector<std::pair<int, int>> descriptor_neighbour_pairs(const std::vector<ScanFeatures>& scans, int k);
+
+/// Registers the pairs (i target, j source) in parallel. `done`/`total` feed the progress callback.
+std::vector<PairResult> register_pairs(const std::vector<ScanFeatures>& scans,
+                                       const std::vector<std::pair<int, int>>& pairs,
+                                       const PairwiseOptions& opt, int threads, std::uint64_t seed,
+                                       const ProgressCallback& progress, std::size_t done = 0,
+                                       std::size_t total = 0);
+
+PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const PairwiseOptions& pairwise,
+                           const GraphOptions& opt);
+
+}  // namespace pcl_fuser::classical

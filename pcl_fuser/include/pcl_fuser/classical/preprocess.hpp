@@ -1,0 +1,57 @@
+#pragma once
+// Per-scan preprocessing for the classical pipeline: finite-point filter, voxel downsampling
+// (pcl::VoxelGrid), normals (pcl::NormalEstimationOMP, oriented toward the sensor origin: scans
+// are in their sensor frames), FPFH (pcl::FPFHEstimationOMP) and a global descriptor (the mean
+// FPFH histogram). Everything is computed once per scan and shared by all pairs.
+#include <pcl/kdtree/kdtree_flann.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
+#include <memory>
+#include <vector>
+
+#include "pcl_fuser/core/types.hpp"
+
+namespace pcl_fuser::classical {
+
+using PointN = pcl::PointNormal;
+using CloudN = pcl::PointCloud<PointN>;
+using Feature = pcl::FPFHSignature33;
+using FeatureCloud = pcl::PointCloud<Feature>;
+
+struct PreprocessOptions {
+  double voxel = 0.0;            ///< leaf size in metres; must be > 0 (see auto_voxel)
+  double normal_radius = 2.5;    ///< normal estimation radius, in voxels
+  double feature_radius = 5.0;   ///< FPFH radius, in voxels
+  bool compute_features = true;  ///< false: points + normals only (ICP refinement)
+  int threads = 0;               ///< <= 0: all cores
+};
+
+/// One preprocessed scan. `points` and `features` are index-aligned.
+struct ScanFeatures {
+  CloudN::Ptr points;                                   ///< downsampled, unit normals, sensor frame
+  FeatureCloud::Ptr features;                           ///< FPFH per point (empty if not computed)
+  std::shared_ptr<pcl::KdTreeFLANN<PointN>> tree;       ///< xyz search over `points`
+  std::shared_ptr<pcl::KdTreeFLANN<Feature>> feature_tree;  ///< FPFH search over `features`
+  Eigen::VectorXf descriptor;                           ///< mean FPFH (33), L1-normalised
+  std::size_t input_points = 0;                         ///< finite input points
+  double voxel = 0.0;
+};
+
+/// Finite points of a scan as a pcl cloud; throws InvalidInput naming the scan if none are left.
+pcl::PointCloud<pcl::PointXYZ>::Ptr to_pcl(const Cloud& scan, std::size_t scan_index);
+
+/// Scale-aware default voxel: chosen so that the median scan keeps about `target_points`
+/// occupied voxels (surfaces: count ~ 1 / voxel^2), clamped to [extent/400, extent/15] with
+/// extent = robust (2nd-98th percentile) bounding-box diagonal. Works for objects (mm voxels),
+/// rooms (cm) and outdoor scans (dm) alike.
+double auto_voxel(const std::vector<Cloud>& scans, std::size_t target_points = 5000);
+
+ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const PreprocessOptions& opt);
+
+/// All scans (sequentially; the PCL estimators inside run on opt.threads threads).
+std::vector<ScanFeatures> preprocess_scans(const std::vector<Cloud>& scans, const PreprocessOptions& opt);
+
+int resolve_threads(int threads);
+
+}  // namespace pcl_fuser::classical

@@ -1,0 +1,346 @@
+// The classical pipeline and the refine_with_pairs hook.
+#include "pcl_fuser/classical/classical_pipeline.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <set>
+#include <sstream>
+
+#include "pcl_fuser/classical/multiview_icp.hpp"
+#include "pcl_fuser/classical/pose_graph.hpp"
+#include "pcl_fuser/classical/synchronization.hpp"
+#include "pcl_fuser/core/error.hpp"
+#include "pcl_fuser/core/se3.hpp"
+
+namespace pcl_fuser::classical {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+void validate_common(const std::vector<Cloud>& scans, int reference, double voxel) {
+  if (scans.size() < 2)
+    throw InvalidInput("need at least 2 scans to register, got " + std::to_string(scans.size()));
+  if (reference < 0 || reference >= static_cast<int>(scans.size()))
+    throw InvalidInput("reference scan " + std::to_string(reference) + " out of range [0, " +
+                       std::to_string(scans.size()) + ")");
+  if (!(voxel >= 0.0) || !std::isfinite(voxel)) throw InvalidInput("voxel must be >= 0 (0 = automatic)");
+  for (std::size_t k = 0; k < scans.size(); ++k) {
+    std::size_t finite = 0;
+    for (const auto& p : scans[k]) finite += p.allFinite();
+    if (finite < 10)
+      throw InvalidInput("scan " + std::to_string(k) + " has " + std::to_string(finite) +
+                         " finite points (need >= 10)");
+  }
+}
+
+SyncOptions sync_options(int reference, const std::string& loss, double voxel) {
+  SyncOptions so;
+  so.reference = reference;
+  so.loss = parse_robust_loss(loss);
+  so.rotation_scale_deg = 2.0;
+  so.translation_scale = 1.0 * voxel;
+  so.reject_rotation_deg = 8.0;
+  so.reject_translation = 5.0 * voxel;
+  return so;
+}
+
+/// Fills edges (usable pairs, information at the final poses), per-scan fitness and seconds.
+void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std::vector<PairResult>& pairs,
+            const std::vector<bool>& usable, const std::vector<bool>& accepted, double voxel, int threads) {
+  const int n = static_cast<int>(feats.size());
+  const double fd = 1.5 * voxel;
+  std::vector<std::size_t> keep;
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (usable[k]) keep.push_back(k);
+  out.edges.resize(keep.size());
+  const int nt = resolve_threads(threads);
+#pragma omp parallel for schedule(dynamic) num_threads(nt)
+  for (std::ptrdiff_t q = 0; q < std::ptrdiff_t(keep.size()); ++q) {
+    const PairResult& p = pairs[keep[q]];
+    PairEdge e;
+    e.i = std::min(p.i, p.j);
+    e.j = std::max(p.i, p.j);
+    const bool swap = p.i > p.j;
+    e.T_ij = swap ? se3::inverse(p.T_ij) : p.T_ij;
+    e.score = p.score;
+    e.fitness = swap ? p.fitness_i : p.fitness;
+    e.rmse = p.rmse;
+    e.information = p.information;
+    e.accepted = accepted[keep[q]];
+    if (is_valid_pose(out.poses[e.i]) && is_valid_pose(out.poses[e.j])) {
+      const Pose T = se3::inverse(out.poses[e.i]) * out.poses[e.j];
+      int count = 0;
+      double rmse = 0.0;
+      e.information = information_matrix(feats[e.i], feats[e.j], T, fd, &count, &rmse);
+      if (e.accepted) {
+        e.rmse = rmse;
+        e.fitness = overlap_fitness(feats[e.i], feats[e.j], T, fd, 0.7);
+      }
+    } else {
+      e.accepted = false;
+    }
+    out.edges[q] = e;
+  }
+  // Per scan: fraction of its points with a neighbour in a scan it shares an edge with.
+  out.fitness.assign(n, 0.0);
+  std::vector<std::vector<int>> partners(n);
+  for (const auto& e : out.edges)
+    if (is_valid_pose(out.poses[e.i]) && is_valid_pose(out.poses[e.j])) {
+      partners[e.i].push_back(e.j);
+      partners[e.j].push_back(e.i);
+    }
+#pragma omp parallel for schedule(dynamic) num_threads(nt)
+  for (int v = 0; v < n; ++v) {
+    if (!is_valid_pose(out.poses[v]) || partners[v].empty()) continue;
+    const auto& pts = *feats[v].points;
+    std::vector<bool> hit(pts.size(), false);
+    std::vector<int> nn(1);
+    std::vector<float> d2(1);
+    for (int u : partners[v]) {
+      const Pose T = se3::inverse(out.poses[u]) * out.poses[v];  // v -> u
+      const Eigen::Matrix3f R = T.topLeftCorner<3, 3>().cast<float>();
+      const Eigen::Vector3f t = T.topRightCorner<3, 1>().cast<float>();
+      PointN q;
+      for (std::size_t k = 0; k < pts.size(); ++k) {
+        if (hit[k]) continue;
+        q.getVector3fMap() = R * pts[k].getVector3fMap() + t;
+        if (feats[u].tree->nearestKSearch(q, 1, nn, d2) == 1 && d2[0] <= float(fd * fd)) hit[k] = true;
+      }
+    }
+    out.fitness[v] = double(std::count(hit.begin(), hit.end(), true)) / double(std::max<std::size_t>(1, pts.size()));
+  }
+}
+
+}  // namespace
+
+AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalOptions& opt) {
+  const auto t0 = Clock::now();
+  validate_common(scans, opt.reference, opt.voxel);
+  if (opt.graph != "full" && opt.graph != "pruned" && opt.graph != "sparse")
+    throw InvalidInput("unknown pose graph '" + opt.graph + "' (expected full, pruned or sparse)");
+  parse_robust_loss(opt.robust_loss);
+  const int n = static_cast<int>(scans.size());
+  const double voxel = opt.voxel > 0 ? opt.voxel : auto_voxel(scans);
+  if (opt.progress) opt.progress("preprocess", 0.0);
+  PreprocessOptions pre;
+  pre.voxel = voxel;
+  pre.threads = opt.threads;
+  const auto feats = preprocess_scans(scans, pre);
+  if (opt.progress) opt.progress("preprocess", 1.0);
+
+  PairwiseOptions po;
+  po.voxel = voxel;
+  po.ransac.max_iterations = std::max(100, opt.ransac_iterations);
+  GraphOptions go;
+  go.graph = opt.graph;
+  go.sparse_neighbors = opt.sparse_neighbors;
+  go.min_score = opt.min_score;
+  go.prune_score = opt.prune_score;
+  go.threads = opt.threads;
+  go.seed = opt.seed;
+  go.progress = opt.progress;
+  const PoseGraph graph = build_pose_graph(feats, po, go);
+
+  AlignResult out;
+  out.warnings = graph.warnings;
+  out.num_pair_registrations = graph.num_pair_registrations;
+  std::vector<RelativePose> rel;
+  std::vector<std::size_t> rel_pair;
+  for (std::size_t k = 0; k < graph.pairs.size(); ++k) {
+    if (!graph.usable[k]) continue;
+    const auto& p = graph.pairs[k];
+    rel.push_back({p.i, p.j, p.T_ij, p.score * p.score});
+    rel_pair.push_back(k);
+  }
+  if (opt.progress) opt.progress("synchronize", 0.0);
+  const SyncResult sync = synchronize(n, rel, sync_options(opt.reference, opt.robust_loss, voxel));
+  out.poses = sync.poses;
+  out.registered = sync.registered;
+  for (const auto& w : sync.warnings) out.warnings.push_back(w);
+  std::vector<bool> accepted(graph.pairs.size(), false);
+  std::vector<std::pair<int, int>> mv_pairs;
+  for (std::size_t e = 0; e < rel.size(); ++e)
+    if (sync.edge_accepted[e]) {
+      accepted[rel_pair[e]] = true;
+      mv_pairs.emplace_back(rel[e].i, rel[e].j);
+    }
+  if (opt.progress) opt.progress("synchronize", 1.0);
+  if (opt.multiview_icp_iterations > 0 && !mv_pairs.empty()) {
+    if (opt.progress) opt.progress("icp", 0.0);
+    MultiviewIcpOptions mo;
+    mo.iterations = opt.multiview_icp_iterations;
+    mo.max_distance_start = 3.0 * voxel;
+    mo.max_distance_end = 1.5 * voxel;
+    mo.reference = opt.reference;
+    mo.threads = opt.threads;
+    multiview_icp(feats, out.poses, mv_pairs, mo);
+    if (opt.progress) opt.progress("icp", 1.0);
+  }
+  out.poses = se3::gauge_fix(out.poses, static_cast<std::size_t>(opt.reference));
+  finish(out, feats, graph.pairs, graph.usable, accepted, voxel, opt.threads);
+  out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  return out;
+}
+
+AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& initial,
+                              const std::vector<std::pair<int, int>>& pairs_in, const RefineOptions& opt) {
+  const auto t0 = Clock::now();
+  validate_common(scans, opt.reference, opt.voxel);
+  const int n = static_cast<int>(scans.size());
+  if (static_cast<int>(initial.size()) != n)
+    throw InvalidInput("refine_with_pairs: " + std::to_string(initial.size()) + " initial poses for " +
+                       std::to_string(n) + " scans");
+  if (!is_valid_pose(initial[opt.reference]))
+    throw InvalidInput("refine_with_pairs: the reference scan " + std::to_string(opt.reference) +
+                       " has no valid initial pose");
+  parse_robust_loss(opt.robust_loss);
+  AlignResult out;
+  std::set<std::pair<int, int>> uniq;
+  for (const auto& [a, b] : pairs_in) {
+    if (a < 0 || b < 0 || a >= n || b >= n || a == b)
+      throw InvalidInput("refine_with_pairs: pair (" + std::to_string(a) + ", " + std::to_string(b) +
+                         ") is not two distinct scans in [0, " + std::to_string(n) + ")");
+    if (!is_valid_pose(initial[a]) || !is_valid_pose(initial[b])) continue;
+    uniq.insert({std::min(a, b), std::max(a, b)});
+  }
+  const std::vector<std::pair<int, int>> pairs(uniq.begin(), uniq.end());
+  const double voxel = opt.voxel > 0 ? opt.voxel : auto_voxel(scans);
+  PreprocessOptions pre;
+  pre.voxel = voxel;
+  pre.threads = opt.threads;
+  pre.compute_features = false;
+  if (opt.progress) opt.progress("preprocess", 0.0);
+  const auto feats = preprocess_scans(scans, pre);
+
+  // Coarse-to-fine stages: halve the distance (and the source stride) down to 1.5 voxels.
+  const double d0 = opt.max_correspondence_distance > 0 ? opt.max_correspondence_distance : 10.0 * voxel;
+  IcpOptions io;
+  io.iterations_per_stage = std::max(1, opt.iterations);
+  int stride = 4;
+  for (double d = d0; d > 1.5 * voxel * 1.01; d *= 0.5) {
+    io.stages.emplace_back(d, stride);
+    stride = std::max(1, stride / 2);
+  }
+  io.stages.emplace_back(1.5 * voxel, 1);
+  const double max_dt = opt.max_translation_change > 0 ? opt.max_translation_change : 2.0 * d0;
+  const double fd = 1.5 * voxel;
+
+  std::vector<PairResult> results(pairs.size());
+  std::vector<bool> usable(pairs.size(), false);
+  std::atomic<std::size_t> finished{0};
+  const int nt = resolve_threads(opt.threads);
+#pragma omp parallel for schedule(dynamic) num_threads(nt)
+  for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(pairs.size()); ++k) {
+    const auto [i, j] = pairs[k];
+    const Pose init = se3::inverse(initial[i]) * initial[j];
+    const IcpResult ir = icp_point_to_plane(feats[i], feats[j], init, io);
+    PairResult& p = results[k];
+    p.i = i;
+    p.j = j;
+    p.T_ij = ir.T;
+    p.rmse = ir.rmse;
+    if (ir.valid) {
+      const Pose change = se3::inverse(init) * ir.T;
+      const double drot = se3::rotation_error_deg(Eigen::Matrix3d::Identity(), change.topLeftCorner<3, 3>());
+      const double dt = (ir.T.topRightCorner<3, 1>() - init.topRightCorner<3, 1>()).norm();
+      p.fitness = overlap_fitness(feats[i], feats[j], ir.T, fd, 0.7);
+      p.fitness_i = overlap_fitness(feats[j], feats[i], se3::inverse(ir.T), fd, 0.7);
+      p.score = std::max(p.fitness, p.fitness_i);
+      p.information = information_matrix(feats[i], feats[j], ir.T, fd);
+      p.valid = drot <= opt.max_rotation_change_deg && dt <= max_dt;
+      usable[k] = p.valid && p.score >= opt.min_score;
+    }
+    const std::size_t f = ++finished;
+    if (opt.progress) {
+#pragma omp critical(pcl_fuser_refine_progress)
+      opt.progress("pairs", double(f) / double(pairs.size()));
+    }
+  }
+  out.num_pair_registrations = pairs.size();
+
+  std::vector<RelativePose> rel;
+  std::vector<std::size_t> rel_pair;
+  for (std::size_t k = 0; k < results.size(); ++k)
+    if (usable[k]) {
+      rel.push_back({results[k].i, results[k].j, results[k].T_ij, results[k].score * results[k].score});
+      rel_pair.push_back(k);
+    }
+  // Synchronise component by component; components not reached from the reference are placed
+  // by their initial layout (chordal alignment), isolated scans keep their initial pose.
+  const PoseList init_fixed = se3::gauge_fix(initial, static_cast<std::size_t>(opt.reference));
+  out.poses.assign(n, invalid_pose());
+  out.registered.assign(n, false);
+  std::vector<bool> accepted(results.size(), false);
+  std::vector<int> isolated, detached;
+  for (int root = opt.reference; root >= 0;) {
+    SyncOptions so = sync_options(root, opt.robust_loss, voxel);
+    const SyncResult s = synchronize(n, rel, so);
+    std::vector<int> comp;
+    for (int v = 0; v < n; ++v)
+      if (s.registered[v] && !out.registered[v]) comp.push_back(v);
+    for (std::size_t e = 0; e < rel.size(); ++e)
+      if (s.edge_accepted[e]) accepted[rel_pair[e]] = true;
+    Pose G = Pose::Identity();
+    if (root != opt.reference) {
+      PoseList A, B;
+      for (int v : comp) {
+        A.push_back(s.poses[v]);
+        B.push_back(init_fixed[v]);
+      }
+      G = se3::chordal_align(A, B);
+      if (comp.size() == 1) isolated.push_back(root);
+      else detached.insert(detached.end(), comp.begin(), comp.end());
+    }
+    for (int v : comp) {
+      out.poses[v] = G * s.poses[v];
+      out.registered[v] = true;
+    }
+    root = -1;
+    for (int v = 0; v < n; ++v)
+      if (!out.registered[v] && is_valid_pose(initial[v])) {
+        root = v;
+        break;
+      }
+  }
+  if (out.registered[opt.reference] && isolated.size() + 1 == std::size_t(n) && rel.empty() && !pairs.empty())
+    out.warnings.push_back("every ICP edge failed; all scans keep their initial poses");
+  if (!isolated.empty()) {
+    std::ostringstream s;
+    s << "all ICP edges failed for scan(s)";
+    for (int v : isolated) s << ' ' << v;
+    s << "; kept their initial pose";
+    out.warnings.push_back(s.str());
+  }
+  if (!detached.empty()) {
+    std::ostringstream s;
+    s << "scan(s)";
+    for (int v : detached) s << ' ' << v;
+    s << " not connected to the reference by ICP edges; placed by their initial layout";
+    out.warnings.push_back(s.str());
+  }
+  for (int v = 0; v < n; ++v)
+    if (!is_valid_pose(initial[v])) out.warnings.push_back("scan " + std::to_string(v) + " has no initial pose; unregistered");
+
+  std::vector<std::pair<int, int>> mv_pairs;
+  for (std::size_t k = 0; k < results.size(); ++k)
+    if (accepted[k]) mv_pairs.emplace_back(results[k].i, results[k].j);
+  if (opt.multiview_icp_iterations > 0 && !mv_pairs.empty()) {
+    if (opt.progress) opt.progress("icp", 0.0);
+    MultiviewIcpOptions mo;
+    mo.iterations = opt.multiview_icp_iterations;
+    mo.max_distance_start = 3.0 * voxel;
+    mo.max_distance_end = 1.5 * voxel;
+    mo.reference = opt.reference;
+    mo.threads = opt.threads;
+    multiview_icp(feats, out.poses, mv_pairs, mo);
+    if (opt.progress) opt.progress("icp", 1.0);
+  }
+  out.poses = se3::gauge_fix(out.poses, static_cast<std::size_t>(opt.reference));
+  finish(out, feats, results, usable, accepted, voxel, opt.threads);
+  out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  return out;
+}
+
+}  // namespace pcl_fuser::classical

@@ -1,0 +1,163 @@
+// Candidate pair selection and parallel pairwise registration.
+#include "pcl_fuser/classical/pose_graph.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <limits>
+#include <numeric>
+#include <set>
+#include <sstream>
+
+#include "pcl_fuser/core/error.hpp"
+
+namespace pcl_fuser::classical {
+namespace {
+
+int find_root(std::vector<int>& p, int x) {
+  while (p[x] != x) x = p[x] = p[p[x]];
+  return x;
+}
+
+}  // namespace
+
+std::vector<std::pair<int, int>> all_pairs(int n) {
+  std::vector<std::pair<int, int>> out;
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) out.emplace_back(i, j);
+  return out;
+}
+
+double descriptor_distance(const Eigen::VectorXf& a, const Eigen::VectorXf& b) {
+  if (a.size() != b.size()) throw InvalidInput("descriptor_distance: size mismatch");
+  double d = 0.0;
+  for (Eigen::Index k = 0; k < a.size(); ++k) {
+    const double s = double(a[k]) + double(b[k]);
+    if (s > 0) d += (double(a[k]) - b[k]) * (double(a[k]) - b[k]) / s;
+  }
+  return d;
+}
+
+std::vector<std::pair<int, int>> descriptor_neighbour_pairs(const std::vector<ScanFeatures>& scans, int k) {
+  const int n = static_cast<int>(scans.size());
+  std::vector<std::vector<double>> D(n, std::vector<double>(n, 0.0));
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) D[i][j] = D[j][i] = descriptor_distance(scans[i].descriptor, scans[j].descriptor);
+  std::set<std::pair<int, int>> chosen;
+  for (int i = 0; i < n; ++i) {
+    std::vector<int> order;
+    for (int j = 0; j < n; ++j)
+      if (j != i) order.push_back(j);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return D[i][a] < D[i][b]; });
+    for (int q = 0; q < std::min<int>(k, int(order.size())); ++q)
+      chosen.insert({std::min(i, order[q]), std::max(i, order[q])});
+  }
+  // Minimum spanning tree (Kruskal, ties by index) guarantees a connected candidate graph.
+  auto edges = all_pairs(n);
+  std::stable_sort(edges.begin(), edges.end(),
+                   [&](const auto& a, const auto& b) { return D[a.first][a.second] < D[b.first][b.second]; });
+  std::vector<int> parent(n);
+  std::iota(parent.begin(), parent.end(), 0);
+  for (const auto& [i, j] : edges) {
+    const int a = find_root(parent, i), b = find_root(parent, j);
+    if (a == b) continue;
+    parent[a] = b;
+    chosen.insert({i, j});
+  }
+  return {chosen.begin(), chosen.end()};
+}
+
+std::vector<PairResult> register_pairs(const std::vector<ScanFeatures>& scans,
+                                       const std::vector<std::pair<int, int>>& pairs,
+                                       const PairwiseOptions& opt, int threads, std::uint64_t seed,
+                                       const ProgressCallback& progress, std::size_t done,
+                                       std::size_t total) {
+  const int n = static_cast<int>(scans.size());
+  for (const auto& [i, j] : pairs)
+    if (i < 0 || j < 0 || i >= n || j >= n || i == j)
+      throw InvalidInput("register_pairs: pair (" + std::to_string(i) + ", " + std::to_string(j) +
+                         ") is not two distinct scans in [0, " + std::to_string(n) + ")");
+  std::vector<PairResult> out(pairs.size());
+  if (total == 0) total = pairs.size();
+  std::atomic<std::size_t> finished{0};
+  std::string error;
+  const int nt = resolve_threads(threads);
+#pragma omp parallel for schedule(dynamic) num_threads(nt)
+  for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(pairs.size()); ++k) {
+    try {
+      const auto [i, j] = pairs[k];
+      out[k] = register_pair(scans[i], scans[j], i, j, opt, pair_seed(seed, i, j));
+    } catch (const std::exception& e) {
+#pragma omp critical(pcl_fuser_pair_error)
+      if (error.empty()) error = e.what();
+    }
+    const std::size_t f = ++finished;
+    if (progress) {
+#pragma omp critical(pcl_fuser_pair_progress)
+      progress("pairs", std::min(1.0, double(done + f) / double(std::max<std::size_t>(1, total))));
+    }
+  }
+  if (!error.empty()) throw InvalidInput(error);
+  return out;
+}
+
+PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const PairwiseOptions& pairwise,
+                           const GraphOptions& opt) {
+  const int n = static_cast<int>(scans.size());
+  if (opt.graph != "full" && opt.graph != "pruned" && opt.graph != "sparse")
+    throw InvalidInput("unknown pose graph '" + opt.graph + "' (expected full, pruned or sparse)");
+  PoseGraph g;
+  const double keep = opt.graph == "pruned" ? std::max(opt.min_score, opt.prune_score) : opt.min_score;
+  auto usable = [&](const PairResult& p) { return p.valid && p.score >= keep; };
+  if (opt.graph != "sparse") {
+    g.pairs = register_pairs(scans, all_pairs(n), pairwise, opt.threads, opt.seed, opt.progress);
+  } else {
+    const std::size_t budget = std::size_t(n) * (n - 1) / 2;
+    auto candidates = descriptor_neighbour_pairs(scans, std::max(1, opt.sparse_neighbors));
+    std::set<std::pair<int, int>> tried;
+    std::vector<std::vector<double>> D(n, std::vector<double>(n, 0.0));
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) D[i][j] = descriptor_distance(scans[i].descriptor, scans[j].descriptor);
+    std::size_t expected = candidates.size();
+    while (!candidates.empty()) {
+      auto res = register_pairs(scans, candidates, pairwise, opt.threads, opt.seed, opt.progress,
+                                g.pairs.size(), std::max(expected, g.pairs.size() + candidates.size()));
+      for (auto& r : res) g.pairs.push_back(r);
+      for (const auto& c : candidates) tried.insert(c);
+      // Components over verified edges; bridge them with the next most similar untried pairs.
+      std::vector<int> parent(n);
+      std::iota(parent.begin(), parent.end(), 0);
+      for (const auto& p : g.pairs)
+        if (p.valid && p.score >= opt.good_score) parent[find_root(parent, p.i)] = find_root(parent, p.j);
+      std::vector<int> comp(n);
+      std::set<int> roots;
+      for (int v = 0; v < n; ++v) roots.insert(comp[v] = find_root(parent, v));
+      candidates.clear();
+      if (roots.size() <= 1 || tried.size() >= budget) break;
+      // For every scan outside the largest component, its most similar untried partner in another component.
+      std::vector<std::pair<double, std::pair<int, int>>> bridges;
+      for (int i = 0; i < n; ++i)
+        for (int j = i + 1; j < n; ++j)
+          if (comp[i] != comp[j] && !tried.count({i, j})) bridges.push_back({D[i][j], {i, j}});
+      std::stable_sort(bridges.begin(), bridges.end(),
+                       [](const auto& a, const auto& b) { return a.first < b.first; });
+      std::set<int> served;
+      for (const auto& [d, ij] : bridges) {
+        if (served.count(ij.first) && served.count(ij.second)) continue;
+        candidates.push_back(ij);
+        served.insert(ij.first);
+        served.insert(ij.second);
+        if (candidates.size() >= std::size_t(2 * (roots.size() - 1) + 2)) break;
+      }
+      std::sort(candidates.begin(), candidates.end());
+      expected = g.pairs.size() + candidates.size();
+    }
+  }
+  g.num_pair_registrations = g.pairs.size();
+  g.usable.resize(g.pairs.size());
+  std::size_t good = 0;
+  for (std::size_t k = 0; k < g.pairs.size(); ++k) good += (g.usable[k] = usable(g.pairs[k]));
+  if (good == 0) g.warnings.push_back("no pair could be registered with score >= " + std::to_string(keep));
+  return g;
+}
+
+}  // namespace pcl_fuser::classical
