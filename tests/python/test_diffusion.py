@@ -273,3 +273,111 @@ def test_forward_process_interpolates_from_gt_to_prior():
     # And t is drawn from 1..T when not given.
     ts = {df.forward_sample(scans, prior, gt, np.random.default_rng(k), sched).t for k in range(300)}
     assert min(ts) >= 1 and max(ts) <= 200 and len(ts) > 100
+
+
+# ----------------------------------------------------------------------------- surrogate training
+def room_sequence(seed, n):
+    """A small room (floor, four walls, a box) seen by n nearby sensors: data.Sequence."""
+    from fuser_train.data import Sequence
+    rng = np.random.default_rng(seed)
+    k = 300  # small scans keep the tiny training steps fast
+    floor = np.c_[rng.uniform(-2, 2, (k, 2)), np.zeros(k)]
+    walls = []
+    for axis in (0, 1):
+        for side in (-2.0, 2.0):
+            w = np.c_[rng.uniform(-2, 2, k // 2), rng.uniform(0, 2.5, k // 2)]
+            walls.append(np.insert(w, axis, side, axis=1))
+    box = np.c_[rng.uniform(0.3, 0.9, (k // 2, 2)), rng.uniform(0, 0.6, k // 2)]
+    world = np.concatenate([floor, *walls, box])
+    clouds, poses = [], []
+    for i in range(n):
+        T = random_pose(rng, np.deg2rad(30), 0.5)
+        T[:3, 3] += [0.0, 0.0, 1.2]
+        keep = np.linalg.norm(world - T[:3, 3], axis=1) < 3.0
+        local = (world[keep] - T[:3, 3]) @ T[:3, :3]
+        clouds.append(local.astype(np.float32))
+        poses.append(T)
+    return Sequence(clouds, np.stack(poses))
+
+
+@pytest.fixture(scope="module")
+def tiny_prior(tmp_path_factory):
+    import torch
+    from fuser_train.config import ModelConfig
+    from fuser_train.export import save_model
+    from fuser_train.model import Fuser
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("prior") / "prior.safetensors"
+    save_model(Fuser(ModelConfig.tiny()), str(path), role="prior")
+    return path
+
+
+def _surrogate_args(prior, run, steps, *extra):
+    from fuser_train.train_surrogate import build_surrogate_parser
+    return build_surrogate_parser().parse_args(
+        ["--prior", str(prior), "--run", str(run), "--steps", str(steps), "--minutes", "2", "--workers", "0",
+         "--batch", "1", "--min-scans", "3", "--max-scans", "3", "--val-every", "0", "--val-seeds", "0",
+         "--warmup", "1", "--log-every", "1", "--threads", "2", *extra])
+
+
+def test_surrogate_sequences_hold_the_residual_targets(tiny_prior):
+    from fuser_train.train_surrogate import SurrogateSequences, load_prior
+    gen = SurrogateSequences(room_sequence, load_prior(str(tiny_prior)))
+    a, b = gen(5, 3), gen(5, 3)
+    for ca, cb in zip(a.clouds, b.clouds):
+        np.testing.assert_array_equal(ca, cb)
+    # Moved scans mapped by the residuals land on the GT layout (up to one common transform).
+    raw = room_sequence(5, 3)
+    got = np.concatenate(a.world_clouds())
+    want = np.concatenate(raw.world_clouds())
+    G = weighted_kabsch(want, got)
+    np.testing.assert_allclose(want @ G[:3, :3].T + G[:3, 3], got, atol=1e-4)
+    # ... and the moved scans are not the raw scans (the state differs from the GT).
+    assert max(np.abs(m - r).max() for m, r in zip(a.clouds, raw.clouds)) > 0.05
+
+
+def test_tiny_surrogate_training_runs_resumes_and_exports(tiny_prior, tmp_path):
+    import torch
+    from fuser_train.export import load_model
+    from fuser_train.safetensors_io import load_file
+    from fuser_train.train_surrogate import train_surrogate
+    logs = []
+    prior_t, _ = load_file(str(tiny_prior))
+
+    # Zero steps: the surrogate is exactly the prior, exported with the surrogate role.
+    res0 = train_surrogate(_surrogate_args(tiny_prior, tmp_path / "r0", 0), room_sequence, logs.append)
+    t0, meta0 = load_file(res0["out"])
+    assert meta0["fuser_role"] == "surrogate" and res0["step"] == 0
+    assert set(t0) == set(prior_t)
+    for k in prior_t:
+        np.testing.assert_array_equal(t0[k], prior_t[k], err_msg=k)
+
+    run = tmp_path / "r1"
+    res = train_surrogate(_surrogate_args(tiny_prior, run, 2), room_sequence, logs.append)
+    assert res["step"] == 2 and np.isfinite(res["last"]["loss"])
+    model, role = load_model(res["out"])
+    assert role == "surrogate"
+    t1, _ = load_file(res["out"])
+    assert max(np.abs(t1[k] - prior_t[k]).max() for k in prior_t) > 0  # it trained
+    assert torch.load(run / "ckpt.pt", map_location="cpu")["step"] == 2
+
+    with pytest.raises(ValueError, match="exists"):
+        train_surrogate(_surrogate_args(tiny_prior, run, 3), room_sequence, logs.append)
+    res2 = train_surrogate(_surrogate_args(tiny_prior, run, 3, "--resume"), room_sequence, logs.append)
+    assert res2["step"] == 3
+
+
+def test_surrogate_training_rejects_bad_setups(tiny_prior, tmp_path):
+    from fuser_train.export import load_model, save_model
+    from fuser_train.train_surrogate import load_prior, train_surrogate
+    model, _ = load_model(str(tiny_prior))
+    sur = tmp_path / "sur.safetensors"
+    save_model(model, str(sur), role="surrogate")
+    with pytest.raises(ValueError, match="role"):
+        load_prior(str(sur))
+    with pytest.raises(ValueError, match="no such file"):
+        load_prior(str(tmp_path / "missing.safetensors"))
+    with pytest.raises(ValueError, match="pool"):
+        train_surrogate(_surrogate_args(tiny_prior, tmp_path / "r", 1, "--pool", "2"), room_sequence)
+    with pytest.raises(ValueError, match="resume"):
+        train_surrogate(_surrogate_args(tiny_prior, tmp_path / "none", 1, "--resume"), room_sequence)
