@@ -20,6 +20,7 @@ class Sequence:
     clouds: list  # list[np.ndarray (M_i, 3) float32], each in its own sensor frame
     poses: np.ndarray  # (N, 4, 4) float64, scan -> world
     names: list = field(default_factory=list)  # list[str]
+    meta: dict = field(default_factory=dict)  # provenance (generator settings, seed), optional
 
     def __post_init__(self):
         self.poses = np.asarray(self.poses, dtype=np.float64)

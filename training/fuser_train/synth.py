@@ -21,7 +21,6 @@ Settings (all optional; ``None`` = randomised from the seed):
   world_frame     'first' (world = camera frame of scan 0, default) or 'room' (z up, floor z=0).
 """
 import argparse
-import os
 import sys
 import time
 

@@ -128,7 +128,7 @@ def _bumps(rng, t, rate, amp_lo, amp_hi, dur_lo, dur_hi, step=False):
         a = rng.uniform(amp_lo, amp_hi) * rng.choice([-1, 1])
         w = rng.uniform(dur_lo, dur_hi)
         if step:
-            out += a / (1 + np.exp(-(t - t0) / (w / 6)))
+            out += a * 0.5 * (1 + np.tanh((t - t0) / (w / 3)))  # logistic step, width ~w
         else:
             out += a * np.exp(-0.5 * ((t - t0) / (w / 4)) ** 2)
     return out
@@ -167,6 +167,9 @@ def camera_trajectory(scene, rng, duration, loop=False):
             for _ in range(int(rng.uniform(0.8, 3.0) / DT)):
                 t += DT
                 times.append(t); arc.append(pos)
+    while t < duration:  # short route (cramped free space): stand and look around
+        t += DT
+        times.append(t); arc.append(pos)
     times, arc = np.array(times), _smooth(np.array(arc), 3.0)
     px = np.interp(arc, ss, sm[:, 0])
     py = np.interp(arc, ss, sm[:, 1])
