@@ -25,7 +25,7 @@ def _room_points(rng, n=12000):
     return pts, (L, W)
 
 
-def tiny_sequence(seed: int, num_scans: int, points_per_scan: int = 2500) -> Sequence:
+def tiny_sequence(seed: int, num_scans: int, points_per_scan: int = 2500, max_range: float = 4.0) -> Sequence:
     rng = np.random.default_rng(seed)
     world, (L, W) = _room_points(rng)
     clouds, poses = [], []
@@ -37,7 +37,7 @@ def tiny_sequence(seed: int, num_scans: int, points_per_scan: int = 2500) -> Seq
         R = so3_exp(np.array([0, 0, yaw])) @ so3_exp(np.array([0, rng.normal(0, 0.1), 0]))
         rel = (world - pos) @ R  # sensor frame, x forward
         d = np.linalg.norm(rel, axis=1)
-        keep = (rel[:, 0] > 0.4 * d) & (d < 4.0)
+        keep = (rel[:, 0] > 0.4 * d) & (d < max_range)
         p = rel[keep]
         p = p[rng.choice(len(p), min(points_per_scan, len(p)), replace=False)]
         p = p + rng.normal(0, 0.005, p.shape)

@@ -42,7 +42,10 @@ def test_voxelize_floor_order_mean():
         voxelize(np.zeros((3, 2)), 0.05)
 
 
-def test_kernel_maps_match_brute_force_and_sparse_conv():
+@pytest.mark.parametrize("mode", ["gather", "offsets"])
+def test_kernel_maps_match_brute_force_and_sparse_conv(mode, monkeypatch):
+    import fuser_train.sparse as sp
+    monkeypatch.setattr(sp, "conv_mode", mode)
     rng = np.random.default_rng(1)
     c, f = voxelize(rng.uniform(-0.6, 0.6, (400, 3)).astype(np.float32), 0.1)
     coords = torch.from_numpy(np.hstack([np.zeros((len(c), 1), np.int64), c.astype(np.int64)]))
@@ -51,7 +54,7 @@ def test_kernel_maps_match_brute_force_and_sparse_conv():
     x = torch.from_numpy(f)
     for level, (kmap, cin, cout, s) in enumerate([(maps.same[0], maps.coords[0], maps.coords[0], 1),
                                                   (maps.down[0], maps.coords[0], maps.coords[1], 1)]):
-        got = conv(x, kmap, cout.shape[0]).detach().numpy()
+        got = conv(x, kmap).detach().numpy()
         index = {tuple(r): i for i, r in enumerate(cin.tolist())}
         ref = np.zeros_like(got)
         for o, oc in enumerate(cout.tolist()):

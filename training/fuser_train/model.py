@@ -26,8 +26,8 @@ class ConvBN(nn.Module):
         self.conv = SparseConv(cin, cout)
         self.bn = nn.BatchNorm1d(cout, eps=eps)
 
-    def forward(self, x, kmap, n_out):
-        return self.bn(self.conv(x, kmap, n_out))
+    def forward(self, x, kmap):
+        return self.bn(self.conv(x, kmap))
 
 
 class ResBlock(nn.Module):
@@ -39,9 +39,8 @@ class ResBlock(nn.Module):
         self.bn2 = nn.BatchNorm1d(c, eps=eps)
 
     def forward(self, x, kmap):
-        n = x.shape[0]
-        y = F.relu(self.bn1(self.conv1(x, kmap, n)))
-        y = self.bn2(self.conv2(y, kmap, n))
+        y = F.relu(self.bn1(self.conv1(x, kmap)))
+        y = self.bn2(self.conv2(y, kmap))
         return F.relu(y + x)
 
 
@@ -60,11 +59,11 @@ class Encoder(nn.Module):
         self.levels = nn.ModuleList([EncoderLevel(ch[l], ch[l + 1], cfg.bn_eps) for l in range(len(ch) - 1)])
 
     def forward(self, feats, maps, trace=None):
-        x = F.relu(self.stem(feats, maps.same[0], feats.shape[0]))
+        x = F.relu(self.stem(feats, maps.same[0]))
         if trace is not None:
             trace["encoder.stem"] = (x, maps.coords[0])
         for l, level in enumerate(self.levels):
-            x = F.relu(level.down(x, maps.down[l], maps.coords[l + 1].shape[0]))
+            x = F.relu(level.down(x, maps.down[l]))
             x = level.res(x, maps.same[l + 1])
             if trace is not None:
                 trace[f"encoder.level{l}"] = (x, maps.coords[l + 1])

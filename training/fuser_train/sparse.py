@@ -87,7 +87,20 @@ def _lookup(sorted_keys: torch.Tensor, query: torch.Tensor):
     return idx, sorted_keys[idx] == query
 
 
-KernelMap = List[Tuple[torch.Tensor, torch.Tensor]]  # per offset k: (input rows, output rows)
+@dataclass
+class KernelMap:
+    """Neighbours of one convolution. nbr[o, k] = input row read by output o at offset k, or
+    n_in (an appended zero row) where that neighbour does not exist; pairs[k] = (input rows,
+    output rows) of the existing neighbours at offset k."""
+    nbr: torch.Tensor
+    pairs: List[Tuple[torch.Tensor, torch.Tensor]]
+
+    @property
+    def n_out(self) -> int:
+        return int(self.nbr.shape[0])
+
+    def to(self, device) -> "KernelMap":
+        return KernelMap(self.nbr.to(device), [(a.to(device), b.to(device)) for a, b in self.pairs])
 
 
 @dataclass
@@ -98,9 +111,8 @@ class EncoderMaps:
     down: List[KernelMap]          # down[l]: stride-2 conv from stride 2^l to 2^(l+1)
 
     def to(self, device) -> "EncoderMaps":
-        mv = lambda km: [(a.to(device), b.to(device)) for a, b in km]
-        return EncoderMaps([c.to(device) for c in self.coords], [mv(k) for k in self.same],
-                           [mv(k) for k in self.down])
+        return EncoderMaps([c.to(device) for c in self.coords], [k.to(device) for k in self.same],
+                           [k.to(device) for k in self.down])
 
 
 def build_encoder_maps(coords: torch.Tensor, levels: int) -> EncoderMaps:
@@ -111,8 +123,9 @@ def build_encoder_maps(coords: torch.Tensor, levels: int) -> EncoderMaps:
     offsets = torch.from_numpy(KERNEL_OFFSETS).to(coords.device)
     S = 1 << levels
     if coords.shape[0] == 0:
-        empty = (torch.zeros(0, dtype=torch.int64), torch.zeros(0, dtype=torch.int64))
-        return EncoderMaps([coords] * (levels + 1), [[empty] * 27] * (levels + 1), [[empty] * 27] * levels)
+        e = torch.zeros(0, dtype=torch.int64)
+        empty = KernelMap(torch.zeros(0, 27, dtype=torch.int64), [(e, e)] * 27)
+        return EncoderMaps([coords] * (levels + 1), [empty] * (levels + 1), [empty] * levels)
     h = CoordHash(coords, margin=2 * S)
     all_coords, same, down = [coords], [], []
     for level in range(levels + 1):
@@ -133,14 +146,25 @@ def build_encoder_maps(coords: torch.Tensor, levels: int) -> EncoderMaps:
 
 
 def _kernel_map(h: CoordHash, in_keys: torch.Tensor, out_coords: torch.Tensor, offsets: torch.Tensor) -> KernelMap:
-    kmap = []
+    n_in = in_keys.numel()
+    nbr = torch.empty(out_coords.shape[0], 27, dtype=torch.int64, device=out_coords.device)
     for k in range(27):
         q = out_coords.clone()
         q[:, 1:] += offsets[k]
         idx, found = _lookup(in_keys, h.keys(q))
-        out_rows = torch.nonzero(found, as_tuple=False).squeeze(1)
-        kmap.append((idx[out_rows], out_rows))
-    return kmap
+        nbr[:, k] = torch.where(found, idx, torch.full_like(idx, n_in))
+    pairs = []
+    for k in range(27):
+        rows_out = torch.nonzero(nbr[:, k] < n_in, as_tuple=False).squeeze(1)
+        pairs.append((nbr[rows_out, k], rows_out))
+    return KernelMap(nbr, pairs)
+
+
+# "gather": one gather of all 27 neighbours ([n_out, 27*Cin], zeros where missing) and one
+# matrix product; fewest kernels, best on GPUs. "offsets": one product per offset over the
+# neighbours that exist (surface data fills ~1/3 of the 27), least arithmetic, best on CPUs.
+CONV_MODES = ("auto", "gather", "offsets")
+conv_mode = "auto"
 
 
 class SparseConv(nn.Module):
@@ -150,22 +174,18 @@ class SparseConv(nn.Module):
         super().__init__()
         self.weight = nn.Parameter(torch.randn(27, cin, cout) * np.sqrt(2.0 / (27 * cin)))
 
-    def forward(self, x: torch.Tensor, kmap: KernelMap, n_out: int) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, kmap: KernelMap) -> torch.Tensor:
         W = self.weight
-        rows_in, rows_out = kmap[CENTRE]
-        if rows_in.numel() == n_out == x.shape[0] and _is_identity(rows_in, rows_out):
-            out = x @ W[CENTRE]  # stride-1 conv: the centre offset maps every row to itself
-            skip = CENTRE
-        else:
-            out = x.new_zeros(n_out, W.shape[2])
-            skip = -1
-        for k, (rows_in, rows_out) in enumerate(kmap):
-            if k == skip or rows_in.numel() == 0:
-                continue
-            out.index_add_(0, rows_out, x.index_select(0, rows_in) @ W[k])
+        cin, cout = W.shape[1], W.shape[2]
+        if x.shape[1] != cin:
+            raise ValueError(f"sparse conv expects {cin} input channels, got {x.shape[1]}")
+        mode = conv_mode if conv_mode != "auto" else ("gather" if x.is_cuda else "offsets")
+        if mode == "gather":
+            xp = torch.cat([x, x.new_zeros(1, cin)], 0)
+            cols = xp.index_select(0, kmap.nbr.reshape(-1)).view(kmap.n_out, 27 * cin)
+            return cols @ W.reshape(27 * cin, cout)
+        out = x.new_zeros(kmap.n_out, cout)
+        for k, (rows_in, rows_out) in enumerate(kmap.pairs):
+            if rows_in.numel():
+                out.index_add_(0, rows_out, x.index_select(0, rows_in) @ W[k])
         return out
-
-
-def _is_identity(rows_in: torch.Tensor, rows_out: torch.Tensor) -> bool:
-    n = rows_in.numel()
-    return bool(rows_in[0] == 0) and bool(rows_in[-1] == n - 1) and bool(torch.equal(rows_in, rows_out))

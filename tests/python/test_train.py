@@ -1,0 +1,43 @@
+"""Trainer: loss falls on a fixed small set; checkpoints resume; logs are written."""
+import json
+
+import numpy as np
+import torch
+
+from fuser_train.train import build_parser, train
+
+from _tiny_scenes import tiny_sequence
+
+
+def _gen(seed, n):
+    return tiny_sequence(seed, n, points_per_scan=500, max_range=2.5)
+
+
+def _args(run, *extra):
+    return build_parser().parse_args(["--config", "tiny", "--run", str(run), "--threads", "1", "--workers", "0",
+                                      "--batch", "1", "--min-scans", "2", "--max-scans", "2", "--pool", "2",
+                                      "--val-seeds", "0", "--data-dir", "", "--log-every", "1",
+                                      "--lr", "2e-3", "--warmup", "20", *extra])
+
+
+def test_loss_decreases_on_fixed_set(tmp_path):
+    torch.manual_seed(0)
+    res = train(_args(tmp_path, "--steps", "250", "--minutes", "0.75", "--no-aug", "--ls-init", "1.0"),
+                generator=_gen, log=lambda *_: None)
+    recs = [json.loads(l) for l in open(tmp_path / "log.jsonl")]
+    losses = np.array([r["pose_loss"] for r in recs if "pose_loss" in r])
+    assert res["step"] >= 100, f"only {res['step']} steps in the time budget"
+    first, last = losses[:20].mean(), losses[-20:].mean()
+    assert last < 0.6 * first, f"pose loss {first:.3f} -> {last:.3f}"
+
+
+def test_checkpoint_resume(tmp_path):
+    train(_args(tmp_path, "--steps", "3", "--val-every", "2", "--val-seeds", "1", "--val-scans", "2"),
+          generator=_gen, log=lambda *_: None)
+    ck = torch.load(tmp_path / "ckpt.pt")
+    assert ck["step"] == 3 and "optimizer" in ck and "rng" in ck
+    res = train(_args(tmp_path, "--steps", "5", "--resume"), generator=_gen, log=lambda *_: None)
+    assert res["step"] == 5
+    recs = [json.loads(l) for l in open(tmp_path / "log.jsonl")]
+    assert any("val" in r and "RR" in r["val"]["synthetic"] for r in recs)
+    assert [r["step"] for r in recs if "loss" in r][-2:] == [4, 5]
