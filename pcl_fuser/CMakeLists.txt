@@ -12,11 +12,8 @@ add_library(pcl_fuser::pcl_fuser_core ALIAS pcl_fuser_core)
 target_include_directories(pcl_fuser_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(pcl_fuser_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(pcl_fuser_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 target_compile_options(pcl_fuser_core PRIVATE -Wall -Wextra)
-target_compile_definitions(pcl_fuser_core PRIVATE
-  PCL_FUSER_MODEL_DIR_INSTALL="${PCL_FUSER_MODEL_DIR_INSTALL}"
-  PCL_FUSER_MODEL_DIR_SOURCE="${PROJECT_SOURCE_DIR}/models")
 
 add_library(pcl_fuser STATIC ${PCL_FUSER_PCL_SOURCES})
 add_library(pcl_fuser::pcl_fuser ALIAS pcl_fuser)
@@ -26,6 +23,9 @@ target_include_directories(pcl_fuser PUBLIC
   ${PCL_INCLUDE_DIRS})
 target_link_libraries(pcl_fuser PUBLIC pcl_fuser_core ${PCL_LIBRARIES} PRIVATE nlohmann_json::nlohmann_json)
 target_compile_definitions(pcl_fuser PUBLIC ${PCL_DEFINITIONS})
+target_compile_definitions(pcl_fuser PRIVATE
+  PCL_FUSER_MODEL_DIR_INSTALL="${PCL_FUSER_MODEL_DIR_INSTALL}"
+  PCL_FUSER_MODEL_DIR_SOURCE="${PROJECT_SOURCE_DIR}/models")
 target_compile_options(pcl_fuser PRIVATE -Wall -Wextra)
 
 # Command-line tools: one file each in tools/.

@@ -1,0 +1,247 @@
+#include "pcl_fuser/multiview_registration.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <random>
+
+#include "pcl_fuser/classical/classical_pipeline.hpp"
+#include "pcl_fuser/core/error.hpp"
+#include "pcl_fuser/core/pair_selection.hpp"
+#include "pcl_fuser/core/se3.hpp"
+#include "pcl_fuser/engine/diffusion_model.hpp"
+#include "pcl_fuser/engine/fuser.hpp"
+
+namespace pcl_fuser {
+namespace {
+
+constexpr const char* kPriorFile = "fuser_small_prior.safetensors";
+constexpr const char* kSurrogateFile = "fuser_small_surrogate.safetensors";
+
+bool uses_prior(const std::string& m) { return m == "fuser" || m == "fuser-df" || m == "fuser+icp"; }
+
+void validate_options(const AlignOptions& o) {
+  const auto& methods = available_methods();
+  if (std::find(methods.begin(), methods.end(), o.method) == methods.end()) {
+    std::string list;
+    for (const auto& m : methods) list += (list.empty() ? "" : ", ") + m;
+    throw InvalidInput("unknown method '" + o.method + "' (available: " + list + ")");
+  }
+  if (!std::isfinite(o.voxel) || o.voxel < 0)
+    throw InvalidInput("voxel size must be a positive number of metres (or 0 for the default), got " +
+                       std::to_string(o.voxel));
+  if (o.voxel > 0 && o.voxel < 1e-5) throw InvalidInput("voxel size " + std::to_string(o.voxel) + " m is absurdly small");
+  if (o.threads < 0) throw InvalidInput("thread count must be >= 0 (0 = all cores), got " + std::to_string(o.threads));
+  if (o.reference < 0) throw InvalidInput("reference index must be >= 0, got " + std::to_string(o.reference));
+  if (o.diffusion_steps <= 0)
+    throw InvalidInput("diffusion steps must be >= 1, got " + std::to_string(o.diffusion_steps));
+  if (o.max_iterations < 0) throw InvalidInput("max_iterations must be >= 0");
+  if (!std::isfinite(o.max_correspondence_distance) || o.max_correspondence_distance < 0)
+    throw InvalidInput("max correspondence distance must be a non-negative number of metres");
+}
+
+/// Drops non-finite points and caps the point count (seeded, order-preserving subsample).
+std::vector<Cloud> clean_scans(const std::vector<Cloud>& scans, const AlignOptions& o, std::vector<std::string>& warnings) {
+  if (scans.size() < 2)
+    throw InvalidInput("need at least two scans to register, got " + std::to_string(scans.size()));
+  if (static_cast<std::size_t>(o.reference) >= scans.size())
+    throw InvalidInput("reference index " + std::to_string(o.reference) + " is out of range for " +
+                       std::to_string(scans.size()) + " scans");
+  std::vector<Cloud> out(scans.size());
+  for (std::size_t i = 0; i < scans.size(); ++i) {
+    if (scans[i].empty()) throw InvalidInput("scan " + std::to_string(i) + " is empty");
+    Cloud& c = out[i];
+    c.reserve(scans[i].size());
+    for (const auto& p : scans[i])
+      if (p.allFinite()) c.push_back(p);
+    if (c.empty()) throw InvalidInput("scan " + std::to_string(i) + " has no finite points");
+    if (c.size() < scans[i].size())
+      warnings.push_back("scan " + std::to_string(i) + ": dropped " + std::to_string(scans[i].size() - c.size()) +
+                         " non-finite points");
+    if (o.max_points_per_cloud > 0 && c.size() > o.max_points_per_cloud) {
+      std::mt19937_64 rng(o.seed + 0x9E3779B97F4A7C15ull * (i + 1));
+      std::vector<std::size_t> idx(c.size());
+      for (std::size_t k = 0; k < idx.size(); ++k) idx[k] = k;
+      for (std::size_t k = 0; k < o.max_points_per_cloud; ++k) {  // partial Fisher-Yates
+        std::uniform_int_distribution<std::size_t> pick(k, idx.size() - 1);
+        std::swap(idx[k], idx[pick(rng)]);
+      }
+      idx.resize(o.max_points_per_cloud);
+      std::sort(idx.begin(), idx.end());
+      Cloud sub;
+      sub.reserve(idx.size());
+      for (std::size_t k : idx) sub.push_back(c[k]);
+      c.swap(sub);
+    }
+  }
+  return out;
+}
+
+/// Voxel-mean downsampling (the core's VoxelGrid): one point per occupied cell.
+Cloud voxel_downsample(const Cloud& cloud, double voxel) {
+  const auto vox = engine::voxelize(cloud, voxel);
+  return vox.voxels.means;
+}
+
+/// Edges and per-scan fitness of a layout without correspondences (fuser, fuser-df): pairs whose
+/// placed scans share occupied cells.
+void describe_layout(const std::vector<Cloud>& scans, AlignResult& r, int threads) {
+  PairSelectionOptions po;
+  po.voxel = 0.1;
+  po.threads = threads;
+  const auto overlap = layout_overlap(scans, r.poses, po);
+  const int n = static_cast<int>(scans.size());
+  r.fitness.assign(n, 0.0);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j)
+      if (j != i) r.fitness[i] = std::max(r.fitness[i], overlap[i][j]);
+    for (int j = i + 1; j < n; ++j) {
+      if (overlap[i][j] < 0.1) continue;
+      PairEdge e;
+      e.i = i;
+      e.j = j;
+      e.T_ij = se3::inverse(r.poses[i]) * r.poses[j];
+      e.score = overlap[i][j];
+      e.fitness = overlap[i][j];
+      // No correspondences in a feed-forward layout: information grows with the overlap only.
+      e.information = Matrix6d::Identity() * overlap[i][j];
+      r.edges.push_back(e);
+    }
+  }
+}
+
+}  // namespace
+
+const std::vector<std::string>& available_methods() {
+  static const std::vector<std::string> methods = {"fuser", "fuser-df", "fuser+icp", "classical-full",
+                                                   "classical-sparse"};
+  return methods;
+}
+
+std::string default_model_path(const std::string& role) {
+  const std::string file = role == "surrogate" ? kSurrogateFile : kPriorFile;
+  std::vector<std::string> dirs;
+  if (const char* env = std::getenv("PCL_FUSER_MODEL_DIR")) dirs.emplace_back(env);
+  dirs.emplace_back(PCL_FUSER_MODEL_DIR_INSTALL);
+  dirs.emplace_back(PCL_FUSER_MODEL_DIR_SOURCE);
+  std::string tried;
+  for (const auto& d : dirs) {
+    const auto path = std::filesystem::path(d) / file;
+    if (std::filesystem::exists(path)) return path.string();
+    tried += (tried.empty() ? "" : ", ") + path.string();
+  }
+  throw FileError(file, "no shipped " + role + " model found (looked in " + tried +
+                            "; set PCL_FUSER_MODEL_DIR or pass a model path)");
+}
+
+struct MultiviewRegistration::Impl {
+  AlignOptions options;
+  std::map<std::string, std::shared_ptr<engine::Fuser>> models;  // by path + role
+
+  std::shared_ptr<engine::Fuser> model(const std::string& path, const std::string& role) {
+    const std::string resolved = path.empty() ? default_model_path(role) : path;
+    auto& slot = models[role + ":" + resolved];
+    if (!slot) slot = std::make_shared<engine::Fuser>(resolved, options.threads, role);
+    return slot;
+  }
+
+  PoseList predict_layout(const std::vector<Cloud>& scans, AlignResult& r) {
+    auto prior = model(options.model, "prior");
+    std::vector<Cloud> input = scans;
+    if (options.voxel > 0)
+      for (auto& c : input) c = voxel_downsample(c, options.voxel);
+    PoseList poses = prior->predict(input).poses;
+    if (options.progress) options.progress("fuser", 1.0);
+    if (options.method == "fuser-df" || (options.method == "fuser+icp" && !options.surrogate.empty())) {
+      auto surrogate = model(options.surrogate, "surrogate");
+      engine::DiffusionOptions d;
+      d.steps = options.diffusion_steps;
+      d.noise = options.diffusion_noise;
+      d.seed = options.seed;
+      poses = engine::refine_with_model(*surrogate, input, poses, d);
+      if (options.progress) options.progress("fuser-df", 1.0);
+    }
+    (void)r;
+    return poses;
+  }
+
+  AlignResult run(const std::vector<Cloud>& raw) {
+    AlignResult r;
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto scans = clean_scans(raw, options, r.warnings);
+    const int n = static_cast<int>(scans.size());
+    const std::string& m = options.method;
+
+    if (m == "classical-full" || m == "classical-sparse") {
+      classical::ClassicalOptions c;
+      c.graph = m == "classical-full" ? "full" : "sparse";
+      c.voxel = options.voxel;
+      c.threads = options.threads;
+      c.reference = options.reference;
+      c.seed = options.seed;
+      if (options.max_iterations > 0) c.multiview_icp_iterations = options.max_iterations;
+      c.progress = options.progress;
+      auto warnings = std::move(r.warnings);
+      r = classical::register_classical(scans, c);
+      r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
+    } else {
+      const PoseList layout = predict_layout(scans, r);
+      if (m == "fuser+icp") {
+        PairSelectionOptions po;
+        po.voxel = 0.2;
+        po.neighbors = 3;
+        po.threads = options.threads;
+        const auto pairs = select_pairs(layout_overlap(scans, layout, po), po);
+        std::vector<std::pair<int, int>> ij;
+        for (const auto& p : pairs) ij.emplace_back(p.i, p.j);
+        classical::RefineOptions ro;
+        ro.voxel = options.voxel;
+        ro.threads = options.threads;
+        ro.reference = options.reference;
+        if (options.max_correspondence_distance > 0) ro.max_correspondence_distance = options.max_correspondence_distance;
+        if (options.max_iterations > 0) ro.iterations = options.max_iterations;
+        ro.progress = options.progress;
+        auto warnings = std::move(r.warnings);
+        r = classical::refine_with_pairs(scans, layout, ij, ro);
+        r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
+        r.num_pair_registrations = ij.size();
+      } else {
+        r.poses = se3::gauge_fix(layout, options.reference);
+        r.registered.assign(n, true);
+        r.num_pair_registrations = 0;
+        describe_layout(scans, r, options.threads);
+      }
+    }
+    for (int i = 0; i < n; ++i)
+      if (!is_valid_pose(r.poses[i])) r.registered[i] = false;
+    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return r;
+  }
+};
+
+MultiviewRegistration::MultiviewRegistration(AlignOptions options) : impl_(std::make_unique<Impl>()) {
+  set_options(options);
+}
+MultiviewRegistration::~MultiviewRegistration() = default;
+MultiviewRegistration::MultiviewRegistration(MultiviewRegistration&&) noexcept = default;
+MultiviewRegistration& MultiviewRegistration::operator=(MultiviewRegistration&&) noexcept = default;
+
+void MultiviewRegistration::set_options(const AlignOptions& options) {
+  validate_options(options);
+  impl_->options = options;
+}
+const AlignOptions& MultiviewRegistration::options() const { return impl_->options; }
+
+AlignResult MultiviewRegistration::align(const std::vector<Cloud>& scans) { return impl_->run(scans); }
+
+AlignResult align_scans(const std::vector<Cloud>& scans, const AlignOptions& options) {
+  MultiviewRegistration reg(options);
+  return reg.align(scans);
+}
+
+}  // namespace pcl_fuser

@@ -1,0 +1,128 @@
+// fuser_align: registers N scans into one frame with any pcl_fuser method (contract in
+// core/cli_args.hpp). Example:
+//   fuser_align --method fuser+icp --gt data/poses.txt --out poses.g2o --merged merged.ply data/
+#include <cstdio>
+#include <iostream>
+
+#include "pcl_fuser/core/cli_args.hpp"
+#include "pcl_fuser/core/error.hpp"
+#include "pcl_fuser/core/metrics.hpp"
+#include "pcl_fuser/core/ply_io.hpp"
+#include "pcl_fuser/core/pose_io.hpp"
+#include "pcl_fuser/core/scan_io.hpp"
+#include "pcl_fuser/multiview_registration.hpp"
+#include "pcl_fuser/core/progress_bar.hpp"
+#include "pcl_fuser/core/render_png.hpp"
+
+using namespace pcl_fuser;
+
+namespace {
+
+ScanSequence load_input(const std::vector<std::string>& inputs) {
+  if (inputs.size() == 1) return load_scan_folder(inputs[0]);
+  return load_scans(inputs);
+}
+
+Rgb scan_colour(std::size_t i) {
+  static const Rgb palette[] = {{230, 25, 75},  {60, 180, 75},  {255, 225, 25}, {0, 130, 200},
+                                {245, 130, 48}, {145, 30, 180}, {70, 240, 240}, {240, 50, 230},
+                                {210, 245, 60}, {250, 190, 212}, {0, 128, 128}, {170, 110, 40}};
+  return palette[i % (sizeof(palette) / sizeof(palette[0]))];
+}
+
+void write_merged(const std::string& path, const ScanSequence& seq, const AlignResult& r) {
+  Cloud merged;
+  std::vector<Rgb> colours;
+  for (std::size_t i = 0; i < seq.size(); ++i) {
+    if (!r.registered[i]) continue;
+    const Eigen::Matrix4f T = r.poses[i].cast<float>();
+    for (const auto& p : seq.clouds[i]) {
+      if (!p.allFinite()) continue;
+      merged.push_back(T.block<3, 3>(0, 0) * p + T.block<3, 1>(0, 3));
+      colours.push_back(scan_colour(i));
+    }
+  }
+  write_ply(path, merged, colours);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return cli::run_cli("fuser_align", [&]() {
+    cli::ArgParser args("fuser_align", "register N partially overlapping scans into one common frame");
+    args.option("method", "NAME", "fuser | fuser-df | fuser+icp | classical-full | classical-sparse", "fuser")
+        .option("model", "FILE", "FUSER prior weights (.safetensors); default: the shipped model")
+        .option("surrogate", "FILE", "FUSER-DF surrogate weights; default: the shipped model")
+        .option("out", "FILE", "write poses; format by extension: .txt .log .tum .json .g2o")
+        .option("gt", "FILE", "ground-truth poses: print the accuracy table (with the identity baseline)")
+        .option("reference", "K", "gauge: scan K gets the identity pose", "0")
+        .option("threads", "N", "worker threads, 0 = all cores", "0")
+        .option("merged", "FILE.ply", "write the merged cloud (one colour per scan)")
+        .option("png", "FILE.png", "write a top and side view of the merged cloud")
+        .option("voxel", "M", "front-end voxel leaf size in metres (default: the method's)", "0")
+        .option("max-points", "N", "cap on points per scan (seeded subsample), 0 = none", "0")
+        .option("steps", "N", "FUSER-DF diffusion steps", "10")
+        .option("seed", "S", "seed for every random choice", "0")
+        .flag("quiet", "print nothing but errors")
+        .positionals("INPUT", "a folder of scan_*.ply / *.pcd, or two or more cloud files", 1);
+    args.parse(argc, argv);
+    const bool quiet = args.has("quiet");
+
+    AlignOptions opt;
+    opt.method = args.get("method");
+    if (args.has("model")) opt.model = args.get("model");
+    if (args.has("surrogate")) opt.surrogate = args.get("surrogate");
+    opt.reference = static_cast<int>(args.get_int("reference"));
+    opt.threads = static_cast<int>(args.get_int("threads"));
+    opt.voxel = args.get_double("voxel");
+    const long long max_points = args.get_int("max-points");
+    if (max_points < 0) throw InvalidInput("--max-points must be >= 0");
+    opt.max_points_per_cloud = static_cast<std::size_t>(max_points);
+    opt.diffusion_steps = static_cast<int>(args.get_int("steps"));
+    const long long seed = args.get_int("seed");
+    if (seed < 0) throw InvalidInput("--seed must be >= 0");
+    opt.seed = static_cast<std::uint64_t>(seed);
+    ProgressBar bar(std::cerr, !quiet);
+    opt.progress = [&](const std::string& stage, double f) { bar.update(stage, f); };
+    MultiviewRegistration registration(opt);  // validates the options before any file is read
+
+    const ScanSequence seq = load_input(args.positional());
+    PoseList gt;
+    if (args.has("gt")) {
+      std::vector<std::string> missing;
+      gt = poses_for_scans(read_poses(args.get("gt")), seq.names, &missing);
+      if (!missing.empty()) throw InvalidInput(args.get("gt") + ": no ground-truth pose for scan " + missing.front());
+    }
+
+    const AlignResult result = registration.align(seq.clouds);
+    bar.finish();
+    for (const auto& w : result.warnings)
+      if (!quiet) std::cerr << "fuser_align: warning: " << w << "\n";
+    for (std::size_t i = 0; i < seq.size(); ++i)
+      if (!result.registered[i]) std::cerr << "fuser_align: warning: scan " << seq.names[i] << " could not be registered\n";
+
+    if (args.has("out")) write_poses(args.get("out"), seq.names, result.poses, result.edges);
+    else if (!quiet) {
+      for (std::size_t i = 0; i < seq.size(); ++i) {
+        std::printf("%s", seq.names[i].c_str());
+        for (int r = 0; r < 4; ++r)
+          for (int c = 0; c < 4; ++c) std::printf(" %.9g", result.poses[i](r, c));
+        std::printf("\n");
+      }
+    }
+    if (args.has("merged")) write_merged(args.get("merged"), seq, result);
+    if (args.has("png")) render_png(args.get("png"), seq.clouds, result.poses, result.registered);
+
+    if (!quiet) {
+      std::printf("method %s: %zu scans, %zu pairwise registrations, %.3f s\n", opt.method.c_str(), seq.size(),
+                  result.num_pair_registrations, result.seconds);
+      if (!gt.empty()) {
+        const auto geometry = compute_gt_geometry(seq.clouds, gt);
+        const auto report = evaluate_poses(result.poses, gt, &geometry);
+        const auto identity = evaluate_poses(PoseList(seq.size(), Pose::Identity()), gt, &geometry);
+        std::printf("%s", format_metrics_table({{opt.method, &report}, {"identity", &identity}}).c_str());
+      }
+    }
+    return 0;
+  });
+}
