@@ -15,7 +15,7 @@ def _gen(seed, n):
 
 def _args(run, *extra):
     return build_parser().parse_args(["--config", "tiny", "--run", str(run), "--threads", "1", "--workers", "0",
-                                      "--batch", "1", "--min-scans", "2", "--max-scans", "2", "--pool", "2",
+                                      "--batch", "1", "--min-scans", "2", "--max-scans", "2", "--pool", "2", "--pool-refresh", "0",
                                       "--val-seeds", "0", "--data-dir", "", "--log-every", "1",
                                       "--lr", "2e-3", "--warmup", "20", *extra])
 

@@ -61,25 +61,46 @@ def collate(seqs: List[PreparedSequence], levels: int, seed: int = 0, max_points
 
 
 class SequenceSource:
-    """Draws training sequences: a fixed pool sampled in windows, or fresh generator calls."""
+    """Draws training sequences as windows of consecutive scans from a pool of long sequences.
+
+    refresh = 0: a fixed pool of pool_size sequences generated up front (pool_size = 0: a fresh
+    generator call for every draw). refresh = R > 0: the pool starts empty, and every R-th draw
+    (and every draw while the pool is smaller than min_pool) generates a new sequence, which
+    replaces the oldest once the pool is full. That amortises slow generation over many steps."""
 
     def __init__(self, gen: Callable, max_scans: int, pool_size: int = 0, seed: int = 0,
-                 min_scans: int = 2):
+                 min_scans: int = 2, refresh: int = 0, min_pool: int = 4):
         if max_scans < 2 or min_scans < 2 or min_scans > max_scans:
             raise ValueError(f"need 2 <= min_scans <= max_scans, got {min_scans}, {max_scans}")
+        if pool_size < 0 or refresh < 0:
+            raise ValueError("pool size and refresh interval must be >= 0")
         self.gen, self.max_scans, self.min_scans, self.seed = gen, max_scans, min_scans, seed
-        self.counter = 0
-        self.pool = [gen(seed + k, max_scans) for k in range(pool_size)]
+        self.pool_size, self.refresh, self.min_pool = pool_size, refresh, min(min_pool, max(pool_size, 1))
+        self.counter = 0   # generator calls so far (the next seed)
+        self.draws = 0
+        self.pool = []
+        if pool_size > 0 and refresh == 0:
+            self.pool = [self._generate() for _ in range(pool_size)]
+
+    def _generate(self):
+        seq = self.gen(self.seed + 1_000_003 * (1 + self.counter), self.max_scans)
+        self.counter += 1
+        return seq
 
     def draw(self, rng: np.random.Generator, n: int):
-        if self.pool:
+        self.draws += 1
+        if self.pool_size == 0:
+            seq = self._generate()
+        else:
+            if self.refresh > 0 and (len(self.pool) < self.min_pool or self.draws % self.refresh == 0):
+                self.pool.append(self._generate())
+                if len(self.pool) > self.pool_size:
+                    self.pool.pop(0)
             seq = self.pool[int(rng.integers(len(self.pool)))]
-            start = int(rng.integers(len(seq) - n + 1))
-            idx = range(start, start + n)
-            return [seq.clouds[k] for k in idx], seq.poses[list(idx)]
-        seq = self.gen(self.seed + 1_000_003 * (1 + self.counter), n)
-        self.counter += 1
-        return list(seq.clouds), seq.poses
+        n = min(n, len(seq))
+        start = int(rng.integers(len(seq) - n + 1))
+        idx = list(range(start, start + n))
+        return [seq.clouds[k] for k in idx], seq.poses[idx]
 
 
 class BatchStream(torch.utils.data.IterableDataset):

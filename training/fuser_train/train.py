@@ -49,7 +49,9 @@ def build_parser():
     ap.add_argument("--batch", type=int, default=4, help="sequences per step")
     ap.add_argument("--min-scans", type=int, default=2)
     ap.add_argument("--max-scans", type=int, default=8)
-    ap.add_argument("--pool", type=int, default=0, help="fixed pool of sequences (0 = fresh every time)")
+    ap.add_argument("--pool", type=int, default=64, help="pool of generated sequences (0 = fresh every draw)")
+    ap.add_argument("--pool-refresh", type=int, default=4,
+                    help="generate one new pool sequence every R draws (0 = fixed pool made up front)")
     ap.add_argument("--workers", type=int, default=1, help="DataLoader workers generating batches (0 = inline)")
     ap.add_argument("--synth-settings", default="{}", help="JSON kwargs for synth.generate_sequence")
     ap.add_argument("--ls-init", type=float, default=0.1, help="LayerScale init (pi3 uses 0.01)")
@@ -138,7 +140,7 @@ def train(args, generator=None, log=print):
 
     gen = generator or default_generator(json.loads(args.synth_settings))
     aug = None if args.no_aug else AugmentSettings(args.aug_scan_rot, args.aug_scan_trans)
-    source = SequenceSource(gen, args.max_scans, args.pool, args.seed, args.min_scans)
+    source = SequenceSource(gen, args.max_scans, args.pool, args.seed, args.min_scans, args.pool_refresh)
     stream = BatchStream(source, args.batch, cfg.voxel, cfg.levels, aug, args.seed + 7919 * (step + 1))
     if ck is not None and "stream_rng" in ck and args.workers == 0:
         stream.rng.bit_generator.state = ck["stream_rng"]
