@@ -1,0 +1,170 @@
+// Classical pipeline on synthetic scans cut from a known room with random poses (up to 180 deg).
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <random>
+
+#include "classical_test_util.hpp"
+#include "pcl_fuser/classical/classical_pipeline.hpp"
+#include "pcl_fuser/classical/preprocess.hpp"
+#include "pcl_fuser/core/error.hpp"
+
+using namespace pcl_fuser;
+using namespace pcl_fuser::classical;
+using classical_test::make_room;
+using classical_test::make_scans;
+using classical_test::max_pair_errors;
+
+namespace {
+
+const Cloud& room() {
+  static const Cloud c = make_room(1);
+  return c;
+}
+
+constexpr double kVoxel = 0.05;
+
+}  // namespace
+
+TEST(ClassicalSynthetic, FullGraphRecoversRandomPoses) {
+  const auto s = make_scans(room(), 5, 2);
+  ClassicalOptions opt;
+  opt.voxel = kVoxel;
+  std::vector<std::string> stages;
+  opt.progress = [&](const std::string& st, double f) {
+    EXPECT_GE(f, 0.0);
+    EXPECT_LE(f, 1.0);
+    if (stages.empty() || stages.back() != st) stages.push_back(st);
+  };
+  const AlignResult r = register_classical(s.scans, opt);
+  ASSERT_TRUE(r.converged()) << (r.warnings.empty() ? "" : r.warnings[0]);
+  const auto [re, te] = max_pair_errors(r.poses, s.gt);
+  EXPECT_LT(re, 1.0);
+  EXPECT_LT(te, 2 * kVoxel);
+  EXPECT_EQ(r.num_pair_registrations, 10u);
+  EXPECT_TRUE(r.poses[0].isApprox(Pose::Identity(), 1e-12));
+  EXPECT_GT(r.seconds, 0.0);
+  EXPECT_NE(std::find(stages.begin(), stages.end(), "pairs"), stages.end());
+  int accepted = 0;
+  for (const auto& e : r.edges) {
+    EXPECT_LT(e.i, e.j);
+    EXPECT_TRUE(e.information.isApprox(e.information.transpose(), 1e-9));
+    if (!e.accepted) continue;
+    ++accepted;
+    EXPECT_GT(Eigen::SelfAdjointEigenSolver<Matrix6d>(e.information).eigenvalues().minCoeff(), 0.0);
+    EXPECT_GT(e.score, 0.1);
+    // The measured edge agrees with the ground truth.
+    const Pose G = se3::inverse(s.gt[e.i]) * s.gt[e.j];
+    EXPECT_LT(se3::rotation_error_deg(G.topLeftCorner<3, 3>(), e.T_ij.topLeftCorner<3, 3>()), 2.0);
+  }
+  EXPECT_GE(accepted, 4);
+  for (double f : r.fitness) EXPECT_GT(f, 0.2);
+}
+
+TEST(ClassicalSynthetic, SparseGraphUsesFewerPairs) {
+  const auto s = make_scans(room(), 8, 5);
+  ClassicalOptions opt;
+  opt.voxel = kVoxel;
+  opt.graph = "sparse";
+  opt.sparse_neighbors = 2;
+  const AlignResult r = register_classical(s.scans, opt);
+  ASSERT_TRUE(r.converged());
+  EXPECT_LT(r.num_pair_registrations, 28u);
+  EXPECT_GE(r.num_pair_registrations, 7u);
+  const auto [re, te] = max_pair_errors(r.poses, s.gt);
+  EXPECT_LT(re, 1.0);
+  EXPECT_LT(te, 2 * kVoxel);
+}
+
+TEST(ClassicalSynthetic, DeterministicAcrossThreadCountsAndReferenceGauge) {
+  const auto s = make_scans(room(), 4, 9);
+  ClassicalOptions opt;
+  opt.voxel = kVoxel;
+  opt.graph = "pruned";
+  opt.reference = 2;
+  opt.threads = 1;
+  const AlignResult a = register_classical(s.scans, opt);
+  opt.threads = 2;
+  const AlignResult b = register_classical(s.scans, opt);
+  ASSERT_EQ(a.poses.size(), b.poses.size());
+  for (std::size_t k = 0; k < a.poses.size(); ++k) EXPECT_EQ(a.poses[k], b.poses[k]) << k;
+  EXPECT_TRUE(a.poses[2].isApprox(Pose::Identity(), 1e-12));
+  ASSERT_TRUE(a.converged());
+  const auto [re, te] = max_pair_errors(a.poses, s.gt);
+  EXPECT_LT(re, 1.0);
+  EXPECT_LT(te, 2 * kVoxel);
+}
+
+TEST(ClassicalSynthetic, RefineWithPairsPullsInPerturbedPosesAndFallsBack) {
+  auto s = make_scans(room(), 5, 13);
+  // A sixth scan far outside the room: no pair with it can converge.
+  Cloud far = s.scans[0];
+  s.scans.push_back(far);
+  s.gt.push_back(se3::make_pose(Eigen::Matrix3d::Identity(), {200.0, 0.0, 0.0}));
+  std::mt19937 rng(21);
+  PoseList init = s.gt;
+  for (std::size_t k = 1; k < init.size(); ++k) {
+    const Eigen::Matrix3d dR = classical_test::random_rotation(rng, 10.0);
+    std::normal_distribution<double> g(0, 1);
+    const Eigen::Vector3d dt = 0.3 * Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+    init[k] = se3::make_pose(dR, dt) * init[k];
+  }
+  std::vector<std::pair<int, int>> pairs;
+  for (int i = 0; i < 6; ++i)
+    for (int j = i + 1; j < 6; ++j) pairs.emplace_back(i, j);
+  RefineOptions opt;
+  opt.voxel = kVoxel;
+  const AlignResult r = refine_with_pairs(s.scans, init, pairs, opt);
+  PoseList first5(r.poses.begin(), r.poses.begin() + 5), gt5(s.gt.begin(), s.gt.begin() + 5);
+  const auto [re, te] = max_pair_errors(first5, gt5);
+  EXPECT_LT(re, 1.0);
+  EXPECT_LT(te, 2 * kVoxel);
+  EXPECT_EQ(r.num_pair_registrations, 15u);
+  // Scan 5 keeps its (gauge-fixed) initial pose and is reported.
+  const Pose expected = se3::inverse(init[0]) * init[5];
+  EXPECT_TRUE(r.poses[5].isApprox(expected, 1e-9));
+  bool reported = false;
+  for (const auto& w : r.warnings) reported = reported || w.find("scan(s) 5") != std::string::npos;
+  EXPECT_TRUE(reported);
+  // Pairs with an invalid pose and bad pairs.
+  EXPECT_THROW(refine_with_pairs(s.scans, init, {{0, 0}}, opt), InvalidInput);
+  EXPECT_THROW(refine_with_pairs(s.scans, PoseList(3, Pose::Identity()), pairs, opt), InvalidInput);
+  PoseList no_ref = init;
+  no_ref[0] = invalid_pose();
+  EXPECT_THROW(refine_with_pairs(s.scans, no_ref, pairs, opt), InvalidInput);
+}
+
+TEST(ClassicalSynthetic, BadInputIsRejectedClearly) {
+  ClassicalOptions opt;
+  EXPECT_THROW(register_classical({}, opt), InvalidInput);
+  EXPECT_THROW(register_classical({room()}, opt), InvalidInput);
+  const Cloud nan_cloud(50, Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN()));
+  try {
+    register_classical({room(), nan_cloud}, opt);
+    FAIL() << "expected InvalidInput";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("scan 1"), std::string::npos) << e.what();
+  }
+  opt.reference = 2;
+  EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
+  opt.reference = 0;
+  opt.graph = "dense";
+  EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
+  opt.graph = "full";
+  opt.voxel = -1;
+  EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
+  opt.voxel = 1e-7;  // too fine for pcl::VoxelGrid's 32-bit indices
+  EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
+}
+
+TEST(ClassicalSynthetic, AutoVoxelScalesWithTheScene) {
+  const auto s = make_scans(room(), 3, 2);
+  const double v = auto_voxel(s.scans);
+  EXPECT_GT(v, 0.02);
+  EXPECT_LT(v, 0.12);
+  std::vector<Cloud> small = s.scans;  // the same scene at object scale (x 0.03)
+  for (auto& c : small)
+    for (auto& p : c) p *= 0.03f;
+  const double vs = auto_voxel(small);
+  EXPECT_NEAR(vs / v, 0.03, 0.01);
+}
