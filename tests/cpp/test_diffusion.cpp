@@ -6,8 +6,12 @@
 
 #include "pcl_fuser/core/error.hpp"
 #include "pcl_fuser/core/se3.hpp"
+#include "pcl_fuser/engine/diffusion_model.hpp"
 #include "pcl_fuser/engine/diffusion_sampler.hpp"
 #include "pcl_fuser/engine/diffusion_schedule.hpp"
+#include "pcl_fuser/engine/fuser.hpp"
+#include "pcl_fuser/engine/random_weights.hpp"
+#include "pcl_fuser/engine/weights.hpp"
 
 using namespace pcl_fuser;
 using engine::DiffusionOptions;
@@ -339,4 +343,44 @@ TEST(DiffusionSampler, ThreeStepChainFollowsTheDesignFormula) {
   PoseList expected;
   for (const Pose& A : A1) expected.push_back(C * A);
   EXPECT_LT(max_abs_diff(out, expected), 1e-9);
+}
+
+TEST(DiffusionModel, RandomSurrogateDrivesTheChainGaugeEquivariantly) {
+  // An untrained tiny network: not accurate, but the wiring (moved scans in, poses out, gauge
+  // removal, mapping back) must hold exactly as for the oracle.
+  const engine::Fuser surrogate(engine::build_network(engine::random_model(engine::ModelConfig::tiny(), 5, "surrogate")), 1);
+  std::mt19937 rng(14);
+  std::vector<Cloud> scans;
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (int i = 0; i < 3; ++i) {
+    Cloud c;
+    for (int k = 0; k < 800; ++k) c.emplace_back(1.5f * u(rng), 1.5f * u(rng), 0.3f * u(rng) + 0.2f * i);
+    scans.push_back(std::move(c));
+  }
+  PoseList prior;
+  for (int i = 0; i < 3; ++i) prior.push_back(random_pose(rng, 0.3, 0.5));
+  DiffusionOptions o;
+  o.steps = 3;
+  const PoseList out = engine::refine_with_model(surrogate, scans, prior, o);
+  ASSERT_EQ(out.size(), 3u);
+  for (const Pose& T : out) {
+    EXPECT_TRUE(is_valid_pose(T));
+    EXPECT_TRUE(se3::is_rotation(T.topLeftCorner<3, 3>(), 1e-9));
+  }
+  EXPECT_GT(max_abs_diff(out, prior), 1e-6);  // the network moved the poses
+
+  int calls = 0;
+  const engine::Denoiser counted = [&](const std::vector<Cloud>& moved, int t) {
+    ++calls;
+    return engine::make_denoiser(surrogate)(moved, t);
+  };
+  EXPECT_EQ(max_abs_diff(engine::refine(scans, prior, counted, o), out), 0.0);
+  EXPECT_EQ(calls, 3);
+
+  const Pose G = random_pose(rng, kPi, 8.0);
+  PoseList moved_prior;
+  for (const Pose& T : prior) moved_prior.push_back(G * T);
+  PoseList expected;
+  for (const Pose& T : out) expected.push_back(G * T);
+  EXPECT_LT(max_abs_diff(engine::refine_with_model(surrogate, scans, moved_prior, o), expected), 1e-5);
 }
