@@ -1,5 +1,7 @@
 cmake_minimum_required(VERSION 3.16)
-project(pcl_fuser VERSION 0.1.0 LANGUAGES CXX)
+# C is enabled only because Debian's VTK 9.1 (pulled in by PCL) needs MPI::MPI_C, which FindMPI
+# creates only when the C language is on; without it the generate step fails.
+project(pcl_fuser VERSION 0.1.0 LANGUAGES C CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
