@@ -367,6 +367,18 @@ def test_tiny_surrogate_training_runs_resumes_and_exports(tiny_prior, tmp_path):
     assert res2["step"] == 3
 
 
+def test_model_denoiser_in_the_chain_is_gauge_equivariant(tiny_prior):
+    from fuser_train.export import load_model
+    model, _ = load_model(str(tiny_prior))
+    seq = room_sequence(3, 3)
+    prior = seq.poses @ random_pose(np.random.default_rng(1), 0.2, 0.2)
+    out = df.refine(seq.clouds, prior, df.model_denoiser(model), steps=2)
+    assert out.shape == (3, 4, 4) and np.isfinite(out).all()
+    assert np.abs(out - prior).max() > 1e-6
+    G = random_pose(np.random.default_rng(2), np.pi, 5.0)
+    np.testing.assert_allclose(df.refine(seq.clouds, G @ prior, df.model_denoiser(model), steps=2), G @ out, atol=1e-5)
+
+
 def test_surrogate_training_rejects_bad_setups(tiny_prior, tmp_path):
     from fuser_train.export import load_model, save_model
     from fuser_train.train_surrogate import load_prior, train_surrogate

@@ -159,6 +159,16 @@ def refine(scans: Seq[np.ndarray], prior, denoiser: Denoiser, steps: int = INFER
     return C @ A
 
 
+def model_denoiser(model, device: str = "cpu") -> Denoiser:
+    """A FUSER network (surrogate, or a prior) as the denoiser: its pose-head poses for the moved
+    scans are the residuals T0 T_t^-1 up to the gauge refine() removes."""
+    from .validate import predict_sequence
+
+    def denoise(moved: List[np.ndarray], t: int) -> np.ndarray:
+        return predict_sequence(model, moved, device)["pose"]
+    return denoise
+
+
 # ----------------------------------------------------------------------------- forward process
 @dataclass
 class ForwardSample:
