@@ -13,6 +13,8 @@ step-0 checkpoint holding the prior's weights; the result is exported with fuser
 
 The per-scan augmentation of train.py would move the scans off the diffusion state, so it is
 off here; the prior runs on the CPU inside the data pipeline (a DataLoader worker by default).
+Sequences are drawn fresh (--pool 0): a pooled long sequence would fix one t and one noise draw
+for all its windows, and a window does not sit in its own prior's canonical gauge.
 """
 import argparse
 import json
@@ -75,7 +77,7 @@ def build_surrogate_parser():
     ap.add_argument("--f16", action="store_true", help="export tensors as float16")
     ap.add_argument("--train-steps", type=int, default=diffusion.TRAIN_STEPS, help="T of the forward process")
     ap.add_argument("--gamma", type=float, default=diffusion.GAMMA, help="forward-process noise (rad and m)")
-    ap.set_defaults(no_aug=True, data_dir="")
+    ap.set_defaults(no_aug=True, data_dir="", pool=0)
     return ap
 
 
