@@ -126,7 +126,7 @@ class Attention(nn.Module):
     def forward(self, x, layout: PadLayout):
         T, d = x.shape
         qkv = self.qkv(x).view(T, 3, self.heads, d // self.heads)
-        q, k, v = qkv[:, 0], qkv[:, 1], qkv[:, 2]
+        q, k, v = qkv.unbind(1)
         if self.qk_norm:
             q, k = self.q_norm(q), self.k_norm(k)
         return self.proj(masked_attention(q, k, v, layout))

@@ -90,17 +90,20 @@ def _lookup(sorted_keys: torch.Tensor, query: torch.Tensor):
 @dataclass
 class KernelMap:
     """Neighbours of one convolution. nbr[o, k] = input row read by output o at offset k, or
-    n_in (an appended zero row) where that neighbour does not exist; pairs[k] = (input rows,
-    output rows) of the existing neighbours at offset k."""
+    n_in (an appended zero row) where that neighbour does not exist. rows_in / rows_out: the
+    existing (input, output) pairs, grouped by offset; offset k owns entries
+    bounds[k]:bounds[k+1]."""
     nbr: torch.Tensor
-    pairs: List[Tuple[torch.Tensor, torch.Tensor]]
+    rows_in: torch.Tensor
+    rows_out: torch.Tensor
+    bounds: List[int]
 
     @property
     def n_out(self) -> int:
         return int(self.nbr.shape[0])
 
     def to(self, device) -> "KernelMap":
-        return KernelMap(self.nbr.to(device), [(a.to(device), b.to(device)) for a, b in self.pairs])
+        return KernelMap(self.nbr.to(device), self.rows_in.to(device), self.rows_out.to(device), self.bounds)
 
 
 @dataclass
@@ -124,7 +127,7 @@ def build_encoder_maps(coords: torch.Tensor, levels: int) -> EncoderMaps:
     S = 1 << levels
     if coords.shape[0] == 0:
         e = torch.zeros(0, dtype=torch.int64)
-        empty = KernelMap(torch.zeros(0, 27, dtype=torch.int64), [(e, e)] * 27)
+        empty = KernelMap(torch.zeros(0, 27, dtype=torch.int64), e, e, [0] * 28)
         return EncoderMaps([coords] * (levels + 1), [empty] * (levels + 1), [empty] * levels)
     h = CoordHash(coords, margin=2 * S)
     all_coords, same, down = [coords], [], []
@@ -153,11 +156,13 @@ def _kernel_map(h: CoordHash, in_keys: torch.Tensor, out_coords: torch.Tensor, o
         q[:, 1:] += offsets[k]
         idx, found = _lookup(in_keys, h.keys(q))
         nbr[:, k] = torch.where(found, idx, torch.full_like(idx, n_in))
-    pairs = []
+    ins, outs, bounds = [], [], [0]
     for k in range(27):
         rows_out = torch.nonzero(nbr[:, k] < n_in, as_tuple=False).squeeze(1)
-        pairs.append((nbr[rows_out, k], rows_out))
-    return KernelMap(nbr, pairs)
+        ins.append(nbr[rows_out, k])
+        outs.append(rows_out)
+        bounds.append(bounds[-1] + rows_out.numel())
+    return KernelMap(nbr, torch.cat(ins), torch.cat(outs), bounds)
 
 
 # "gather": one gather of all 27 neighbours ([n_out, 27*Cin], zeros where missing) and one
@@ -184,8 +189,15 @@ class SparseConv(nn.Module):
             xp = torch.cat([x, x.new_zeros(1, cin)], 0)
             cols = xp.index_select(0, kmap.nbr.reshape(-1)).view(kmap.n_out, 27 * cin)
             return cols @ W.reshape(27 * cin, cout)
+        # One gather and one scatter for all offsets: per-offset gathers would each cost a
+        # full-size zero-fill and add of the input gradient in the backward pass.
+        # split/unbind (not slicing/indexing): their backward concatenates instead of zero-filling
+        # and adding a full-size gradient per offset.
+        xg = x.index_select(0, kmap.rows_in)
+        b = kmap.bounds
+        chunks = torch.split(xg, [b[k + 1] - b[k] for k in range(27)], 0)
+        parts = [c @ w for c, w in zip(chunks, W.unbind(0)) if c.shape[0] > 0]
         out = x.new_zeros(kmap.n_out, cout)
-        for k, (rows_in, rows_out) in enumerate(kmap.pairs):
-            if rows_in.numel():
-                out.index_add_(0, rows_out, x.index_select(0, rows_in) @ W[k])
+        if parts:
+            out.index_add_(0, kmap.rows_out, torch.cat(parts, 0))
         return out
