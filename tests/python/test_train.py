@@ -34,7 +34,7 @@ def test_loss_decreases_on_fixed_set(tmp_path):
 def test_checkpoint_resume(tmp_path):
     train(_args(tmp_path, "--steps", "3", "--val-every", "2", "--val-seeds", "1", "--val-scans", "2"),
           generator=_gen, log=lambda *_: None)
-    ck = torch.load(tmp_path / "ckpt.pt")
+    ck = torch.load(tmp_path / "ckpt.pt", weights_only=False)
     assert ck["step"] == 3 and "optimizer" in ck and "rng" in ck
     res = train(_args(tmp_path, "--steps", "5", "--resume"), generator=_gen, log=lambda *_: None)
     assert res["step"] == 5

@@ -68,7 +68,7 @@ def load_arrays(model: Fuser, tensors: Dict[str, np.ndarray], where: str = "weig
 
 
 def load_checkpoint_model(ckpt_path: str) -> Fuser:
-    ck = torch.load(ckpt_path, map_location="cpu")
+    ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)  # holds RNG state, args
     if not isinstance(ck, dict) or "model" not in ck or "config" not in ck:
         raise ValueError(f"{ckpt_path}: not a fuser_train checkpoint (needs 'model' and 'config')")
     model = Fuser(ModelConfig.from_dict(ck["config"]))

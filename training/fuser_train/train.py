@@ -122,7 +122,7 @@ def train(args, generator=None, log=print):
     if args.resume:
         if not ckpt_path.exists():
             raise ValueError(f"--resume: no checkpoint at {ckpt_path}")
-        ck = torch.load(ckpt_path, map_location="cpu")
+        ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)  # holds RNG state, args
         cfg = ModelConfig.from_dict(ck["config"])
     model = Fuser(cfg, ls_init=args.ls_init)
     if args.init_from_pi3 and ck is None:
