@@ -266,9 +266,10 @@ TEST(FuserRegistration, MisuseReturnsFalse) {
   expect_fails({c[0], c[1]}, 0, "no-such-method");
   expect_fails({c[0], c[1]}, 0, "fuser", "/nonexistent/fuser_prior.safetensors");
 
-  // Two-view with an empty source: no throw, not converged, final = guess.
+  // Two-view with an all-NaN source: no throw, not converged, final = guess. (An empty source
+  // is rejected by PCL's own initCompute before computeTransformation runs.)
   auto reg = make_classical();
-  reg->setInputSource(empty);
+  reg->setInputSource(nan);
   reg->setInputTarget(c[0]);
   CloudXYZ out;
   Eigen::Matrix4f guess = Eigen::Matrix4f::Identity();
@@ -276,6 +277,9 @@ TEST(FuserRegistration, MisuseReturnsFalse) {
   reg->align(out, guess);
   EXPECT_FALSE(reg->hasConverged());
   EXPECT_TRUE(reg->getFinalTransformation().isApprox(guess));
+  reg->setInputSource(empty);
+  reg->align(out, guess);
+  EXPECT_FALSE(reg->hasConverged());
 
   // After a failure the same object still works.
   reg->setInputClouds({c[0], c[1]});

@@ -46,10 +46,8 @@ def fuser_model(tmp_path_factory):
     if not tool.exists():
         return None
     out = tmp_path_factory.mktemp("model") / "tiny.safetensors"
-    proc = subprocess.run([str(tool), "--config", "tiny", "--output", str(out)],
+    proc = subprocess.run([str(tool), "--config", "tiny", "--out", str(out)],
                           capture_output=True, text=True)
-    if proc.returncode != 0:
-        proc = subprocess.run([str(tool), "tiny", str(out)], capture_output=True, text=True)
     return str(out) if proc.returncode == 0 and out.exists() else None
 
 

@@ -6,7 +6,9 @@
 // Errors: align(), compute() and the two-view Registration::align() never throw. Fewer than two
 // clouds, a null/empty/all-NaN cloud, a reference index out of range, an unknown method or a
 // missing/corrupt model file are reported with PCL_ERROR; the multiview calls then return false
-// and the two-view call leaves hasConverged() == false and getFinalTransformation() == guess.
+// and the two-view call leaves hasConverged() == false and getFinalTransformation() == guess
+// (an empty source or a missing target is rejected earlier by PCL's own initCompute, as for any
+// pcl::Registration).
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -110,8 +112,9 @@ class FuserRegistration : public pcl::Registration<PointT, PointT, Scalar> {
   PointCloudPtr getConcatenatedCloud() const;
   /// Per-cloud overlap fitness in [0, 1] (fraction of its points with a neighbour in another
   /// cloud; higher is better). The inherited getFitnessScore(double) keeps PCL's meaning.
-  double getFitnessScore(std::size_t i) const;
-  double getFitnessScore(int i) const { return getFitnessScore(static_cast<std::size_t>(i)); }
+  /// Non-const like the inherited overload, so an integer argument never picks the double one.
+  double getFitnessScore(std::size_t i);
+  double getFitnessScore(int i) { return getFitnessScore(static_cast<std::size_t>(i)); }
   /// Information of the relative pose T_{i<-j} ([w, v], perturbation in frame i). (j, i) gives
   /// the same edge seen from j (adjoint transform). Zero if the pair has no accepted edge.
   Matrix6d getInformationMatrix(std::size_t i, std::size_t j) const;

@@ -250,7 +250,7 @@ FuserRegistration<PointT, Scalar>::getConcatenatedCloud() const {
 }
 
 template <typename PointT, typename Scalar>
-double FuserRegistration<PointT, Scalar>::getFitnessScore(std::size_t i) const {
+double FuserRegistration<PointT, Scalar>::getFitnessScore(std::size_t i) {
   if (i >= result_.fitness.size()) return std::numeric_limits<double>::quiet_NaN();
   return result_.fitness[i];
 }
