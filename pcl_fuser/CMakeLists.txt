@@ -14,6 +14,9 @@ target_include_directories(pcl_fuser_core PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(pcl_fuser_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 target_compile_options(pcl_fuser_core PRIVATE -Wall -Wextra)
+# The FUSER engine is compute-bound: -O3 for its sources whatever the build type.
+file(GLOB PCL_FUSER_ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/engine/*.cpp)
+set_source_files_properties(${PCL_FUSER_ENGINE_SOURCES} PROPERTIES COMPILE_OPTIONS -O3)
 
 add_library(pcl_fuser STATIC ${PCL_FUSER_PCL_SOURCES})
 add_library(pcl_fuser::pcl_fuser ALIAS pcl_fuser)
