@@ -22,13 +22,14 @@ def _args(run, *extra):
 
 def test_loss_decreases_on_fixed_set(tmp_path):
     torch.manual_seed(0)
-    res = train(_args(tmp_path, "--steps", "250", "--minutes", "0.75", "--no-aug", "--ls-init", "1.0"),
+    # ~15 s on an idle 2-core machine; the time budget only guards a heavily loaded one.
+    res = train(_args(tmp_path, "--steps", "150", "--minutes", "1.5", "--no-aug", "--ls-init", "1.0"),
                 generator=_gen, log=lambda *_: None)
     recs = [json.loads(l) for l in open(tmp_path / "log.jsonl")]
     losses = np.array([r["pose_loss"] for r in recs if "pose_loss" in r])
-    assert res["step"] >= 100, f"only {res['step']} steps in the time budget"
+    assert res["step"] >= 60, f"only {res['step']} steps in the time budget"
     first, last = losses[:20].mean(), losses[-20:].mean()
-    assert last < 0.6 * first, f"pose loss {first:.3f} -> {last:.3f}"
+    assert last < 0.3 * first, f"pose loss {first:.3f} -> {last:.3f}"
 
 
 def test_checkpoint_resume(tmp_path):
