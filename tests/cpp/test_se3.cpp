@@ -5,6 +5,7 @@
 #include <random>
 #include <unsupported/Eigen/MatrixFunctions>
 
+#include "foundation_test_util.hpp"
 #include "pcl_fuser/core/error.hpp"
 #include "pcl_fuser/core/se3.hpp"
 
@@ -20,10 +21,7 @@ Eigen::Vector3d random_axis(std::mt19937& rng) {
   return a.normalized();
 }
 
-Pose random_pose(std::mt19937& rng, double max_t = 2.0) {
-  std::uniform_real_distribution<double> ang(0.0, kPi - 1e-3), u(-max_t, max_t);
-  return se3::make_pose(se3::so3_exp(ang(rng) * random_axis(rng)), Eigen::Vector3d(u(rng), u(rng), u(rng)));
-}
+Pose random_pose(std::mt19937& rng, double max_t = 2.0) { return test_util::random_pose(rng, kPi - 1e-3, max_t); }
 
 // Reference: the matrix exponential of the 4x4 twist (Eigen's Pade approximant).
 Pose reference_exp(const Vector6d& xi) {

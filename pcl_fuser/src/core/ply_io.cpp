@@ -2,9 +2,11 @@
 // check the remaining size first.
 #include "pcl_fuser/core/ply_io.hpp"
 
+#include <algorithm>
 #include <cstring>
 #include <limits>
 #include <string_view>
+#include <utility>
 
 #include "pcl_fuser/core/io_util.hpp"
 #include "pcl_fuser/core/error.hpp"

@@ -2,6 +2,7 @@
 #include "pcl_fuser/core/pose_io.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <deque>
 #include <map>
@@ -131,6 +132,24 @@ Matrix6d information_of_inverse(const Matrix6d& info, const Pose& T) {
   return A.transpose() * info * A;
 }
 
+// Calls f(line_no, tokens) for every line of a text file that is not empty after removing
+// '#' comments.
+template <typename F>
+void for_each_record(const std::string& path, F&& f) {
+  const std::string text = io::read_file(path);
+  const auto lines = io::split_lines(text);
+  for (std::size_t ln = 0; ln < lines.size(); ++ln) {
+    const std::string_view line = io::strip_comment(lines[ln]);
+    if (!line.empty()) f(ln + 1, io::split_ws(line));
+  }
+}
+
+void check_edge(const std::string& path, const PairEdge& e, std::size_t n) {
+  if (e.i < 0 || e.j < 0 || e.i == e.j || static_cast<std::size_t>(std::max(e.i, e.j)) >= n)
+    throw InvalidInput(path + ": edge (" + std::to_string(e.i) + ", " + std::to_string(e.j) +
+                       ") is a self-loop or out of range for " + std::to_string(n) + " scans");
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -159,7 +178,7 @@ PoseFileData read_poses(const std::string& path) {
 void write_poses(const std::string& path, const std::vector<std::string>& names,
                  const PoseList& poses, const std::vector<PairEdge>& edges) {
   const PoseFormat f = pose_format_from_path(path);
-  check_names(names, poses.size(), f == PoseFormat::Text, path);
+  if (f != PoseFormat::Text) check_names(names, poses.size(), false, path);  // text: checked there
   switch (f) {
     case PoseFormat::Text: write_pose_text(path, names, poses); return;
     case PoseFormat::Log3DMatch: write_3dmatch_log(path, poses); return;
@@ -204,24 +223,19 @@ PoseList poses_for_scans(const PoseFileData& file, const std::vector<std::string
 
 // --- ours (.txt) -------------------------------------------------------------------------------
 PoseFileData read_pose_text(const std::string& path) {
-  const std::string text = io::read_file(path);
   PoseFileData data;
   std::set<std::string> seen;
-  const auto lines = io::split_lines(text);
-  for (std::size_t ln = 0; ln < lines.size(); ++ln) {
-    const std::string_view line = io::strip_comment(lines[ln]);
-    if (line.empty()) continue;
-    const auto tok = io::split_ws(line);
+  for_each_record(path, [&](std::size_t ln, const std::vector<std::string_view>& tok) {
     if (tok.size() != 17)
-      throw FileError(path, at_line(ln + 1) + "expected 17 columns (name + 16 matrix entries), got " +
+      throw FileError(path, at_line(ln) + "expected 17 columns (name + 16 matrix entries), got " +
                                 std::to_string(tok.size()));
     double v[16];
-    parse_numbers(path, ln + 1, tok, 1, 16, v);
+    parse_numbers(path, ln, tok, 1, 16, v);
     std::string name(tok[0]);
-    if (!seen.insert(name).second) throw FileError(path, at_line(ln + 1) + "duplicate scan name '" + name + "'");
-    data.poses.push_back(checked_pose_rowmajor(path, at_line(ln + 1), v));
+    if (!seen.insert(name).second) throw FileError(path, at_line(ln) + "duplicate scan name '" + name + "'");
+    data.poses.push_back(checked_pose_rowmajor(path, at_line(ln), v));
     data.names.push_back(std::move(name));
-  }
+  });
   return data;
 }
 
@@ -357,9 +371,7 @@ void write_3dmatch_log_pairs(const std::string& path, const std::vector<PairEdge
                              std::size_t num_scans) {
   std::string out;
   for (const PairEdge& e : edges) {
-    if (e.i < 0 || e.j < 0 || static_cast<std::size_t>(std::max(e.i, e.j)) >= num_scans)
-      throw InvalidInput(path + ": edge (" + std::to_string(e.i) + ", " + std::to_string(e.j) +
-                         ") out of range for " + std::to_string(num_scans) + " scans");
+    check_edge(path, e, num_scans);
     append_log_entry(out, e.i, e.j, num_scans, e.T_ij);
   }
   io::write_file_atomic(path, out);
@@ -367,22 +379,17 @@ void write_3dmatch_log_pairs(const std::string& path, const std::vector<PairEdge
 
 // --- TUM -----------------------------------------------------------------------------------------
 PoseFileData read_tum(const std::string& path) {
-  const std::string text = io::read_file(path);
-  const auto lines = io::split_lines(text);
   PoseFileData data;
-  for (std::size_t ln = 0; ln < lines.size(); ++ln) {
-    const std::string_view line = io::strip_comment(lines[ln]);
-    if (line.empty()) continue;
-    const auto tok = io::split_ws(line);
+  for_each_record(path, [&](std::size_t ln, const std::vector<std::string_view>& tok) {
     if (tok.size() != 8)
-      throw FileError(path, at_line(ln + 1) + "expected 8 columns (timestamp tx ty tz qx qy qz qw), got " +
+      throw FileError(path, at_line(ln) + "expected 8 columns (timestamp tx ty tz qx qy qz qw), got " +
                                 std::to_string(tok.size()));
     double v[8];
-    parse_numbers(path, ln + 1, tok, 0, 8, v);
-    if (!std::isfinite(v[0])) throw FileError(path, at_line(ln + 1) + "timestamp is not finite");
+    parse_numbers(path, ln, tok, 0, 8, v);
+    if (!std::isfinite(v[0])) throw FileError(path, at_line(ln) + "timestamp is not finite");
     data.timestamps.push_back(v[0]);
-    data.poses.push_back(checked_pose_quat(path, at_line(ln + 1), v + 1));
-  }
+    data.poses.push_back(checked_pose_quat(path, at_line(ln), v + 1));
+  });
   return data;
 }
 
@@ -539,9 +546,7 @@ void write_open3d_pose_graph(const std::string& path, const PoseList& poses,
   doc["nodes"] = jnodes;
   json jedges = json::array();
   for (const PairEdge& e : edges) {
-    if (e.i < 0 || e.j < 0 || static_cast<std::size_t>(std::max(e.i, e.j)) >= poses.size() || e.i == e.j)
-      throw InvalidInput(path + ": edge (" + std::to_string(e.i) + ", " + std::to_string(e.j) +
-                         ") out of range for " + std::to_string(poses.size()) + " poses");
+    check_edge(path, e, poses.size());
     json je;
     je["class_name"] = "PoseGraphEdge";
     je["source_node_id"] = e.j;  // T_ij maps j (source) into i (target)
@@ -585,48 +590,41 @@ Matrix6d information_to_g2o(const Matrix6d& info, const Pose& T_ij) {
 }
 
 PoseFileData read_g2o(const std::string& path) {
-  const std::string text = io::read_file(path);
-  const auto lines = io::split_lines(text);
   std::map<long long, Pose> vertices;
   struct RawEdge { long long a, b; Pose Z; Matrix6d info; std::size_t line; };
   std::vector<RawEdge> raw;
-  for (std::size_t ln = 0; ln < lines.size(); ++ln) {
-    const std::string_view line = io::strip_comment(lines[ln]);
-    if (line.empty()) continue;
-    const auto tok = io::split_ws(line);
+  for_each_record(path, [&](std::size_t ln, const std::vector<std::string_view>& tok) {
     const std::string_view tag = tok[0];
     if (tag == "VERTEX_SE3:QUAT") {
       if (tok.size() != 9)
-        throw FileError(path, at_line(ln + 1) + "VERTEX_SE3:QUAT expects 9 columns (tag id x y z qx qy qz qw), got " +
+        throw FileError(path, at_line(ln) + "VERTEX_SE3:QUAT expects 9 columns (tag id x y z qx qy qz qw), got " +
                                   std::to_string(tok.size()));
       long long id;
-      if (!io::parse_int(tok[1], id)) throw FileError(path, at_line(ln + 1) + "vertex id '" + std::string(tok[1]) + "' is not an integer");
+      if (!io::parse_int(tok[1], id)) throw FileError(path, at_line(ln) + "vertex id '" + std::string(tok[1]) + "' is not an integer");
       double v[7];
-      parse_numbers(path, ln + 1, tok, 2, 7, v);
-      if (!vertices.emplace(id, checked_pose_quat(path, at_line(ln + 1), v)).second)
-        throw FileError(path, at_line(ln + 1) + "duplicate vertex id " + std::to_string(id));
+      parse_numbers(path, ln, tok, 2, 7, v);
+      if (!vertices.emplace(id, checked_pose_quat(path, at_line(ln), v)).second)
+        throw FileError(path, at_line(ln) + "duplicate vertex id " + std::to_string(id));
     } else if (tag == "EDGE_SE3:QUAT") {
       if (tok.size() != 31)
-        throw FileError(path, at_line(ln + 1) + "EDGE_SE3:QUAT expects 31 columns (tag i j x y z qx qy qz qw + 21 information), got " +
+        throw FileError(path, at_line(ln) + "EDGE_SE3:QUAT expects 31 columns (tag i j x y z qx qy qz qw + 21 information), got " +
                                   std::to_string(tok.size()));
       long long a, b;
       if (!io::parse_int(tok[1], a) || !io::parse_int(tok[2], b))
-        throw FileError(path, at_line(ln + 1) + "edge vertex ids are not integers");
+        throw FileError(path, at_line(ln) + "edge vertex ids are not integers");
       double v[28];
-      parse_numbers(path, ln + 1, tok, 3, 28, v);
+      parse_numbers(path, ln, tok, 3, 28, v);
       Matrix6d info;
       int q = 7;
       for (int r = 0; r < 6; ++r)
         for (int c = r; c < 6; ++c) info(r, c) = info(c, r) = v[q++];
-      if (!info.allFinite()) throw FileError(path, at_line(ln + 1) + "non-finite information entry");
-      raw.push_back({a, b, checked_pose_quat(path, at_line(ln + 1), v), info, ln + 1});
-    } else if (tag == "FIX") {
-      continue;
-    } else {
-      throw FileError(path, at_line(ln + 1) + "unsupported g2o record '" + std::string(tag) +
+      if (!info.allFinite()) throw FileError(path, at_line(ln) + "non-finite information entry");
+      raw.push_back({a, b, checked_pose_quat(path, at_line(ln), v), info, ln});
+    } else if (tag != "FIX") {
+      throw FileError(path, at_line(ln) + "unsupported g2o record '" + std::string(tag) +
                                 "' (supported: VERTEX_SE3:QUAT, EDGE_SE3:QUAT, FIX)");
     }
-  }
+  });
   PoseFileData data;
   std::map<long long, int> index;
   for (const auto& [id, T] : vertices) {
@@ -661,9 +659,7 @@ void write_g2o(const std::string& path, const PoseList& poses, const std::vector
     out += "\n";
   }
   for (const PairEdge& e : edges) {
-    if (e.i < 0 || e.j < 0 || static_cast<std::size_t>(std::max(e.i, e.j)) >= poses.size() || e.i == e.j)
-      throw InvalidInput(path + ": edge (" + std::to_string(e.i) + ", " + std::to_string(e.j) +
-                         ") out of range for " + std::to_string(poses.size()) + " poses");
+    check_edge(path, e, poses.size());
     out += "EDGE_SE3:QUAT " + std::to_string(e.i) + " " + std::to_string(e.j);
     append_quat(out, e.T_ij);
     const Matrix6d info = is_valid_pose(e.T_ij) ? information_to_g2o(e.information, e.T_ij) : e.information;
