@@ -11,6 +11,7 @@
 #include <random>
 
 #include "pcl_fuser/classical/classical_pipeline.hpp"
+#include "pcl_fuser/classical/layout_refinement.hpp"
 #include "pcl_fuser/core/error.hpp"
 #include "pcl_fuser/core/pair_selection.hpp"
 #include "pcl_fuser/core/se3.hpp"
@@ -22,8 +23,6 @@ namespace {
 
 constexpr const char* kPriorFile = "fuser_small_prior.safetensors";
 constexpr const char* kSurrogateFile = "fuser_small_surrogate.safetensors";
-
-bool uses_prior(const std::string& m) { return m == "fuser" || m == "fuser-df" || m == "fuser+icp"; }
 
 void validate_options(const AlignOptions& o) {
   const auto& methods = available_methods();
@@ -192,24 +191,16 @@ struct MultiviewRegistration::Impl {
     } else {
       const PoseList layout = predict_layout(scans, r);
       if (m == "fuser+icp") {
-        PairSelectionOptions po;
-        po.voxel = 0.2;
-        po.neighbors = 3;
-        po.threads = options.threads;
-        const auto pairs = select_pairs(layout_overlap(scans, layout, po), po);
-        std::vector<std::pair<int, int>> ij;
-        for (const auto& p : pairs) ij.emplace_back(p.i, p.j);
-        classical::RefineOptions ro;
-        ro.voxel = options.voxel;
-        ro.threads = options.threads;
-        ro.reference = options.reference;
-        if (options.max_correspondence_distance > 0) ro.max_correspondence_distance = options.max_correspondence_distance;
-        if (options.max_iterations > 0) ro.iterations = options.max_iterations;
-        ro.progress = options.progress;
+        classical::LayoutRefineOptions lo;
+        lo.voxel = options.voxel;
+        lo.threads = options.threads;
+        lo.reference = options.reference;
+        lo.max_correspondence_distance = options.max_correspondence_distance;
+        lo.iterations = options.max_iterations;
+        lo.progress = options.progress;
         auto warnings = std::move(r.warnings);
-        r = classical::refine_with_pairs(scans, layout, ij, ro);
+        r = classical::refine_layout(scans, layout, lo);
         r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
-        r.num_pair_registrations = ij.size();
       } else {
         r.poses = se3::gauge_fix(layout, options.reference);
         r.registered.assign(n, true);

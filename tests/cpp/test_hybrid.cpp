@@ -1,0 +1,125 @@
+// fuser+icp's geometric half: refine an approximate layout on the pairs it says overlap.
+#include <gtest/gtest.h>
+
+#include <iostream>
+#include <random>
+
+#include "pcl_fuser/classical/layout_refinement.hpp"
+#include "pcl_fuser/core/pair_selection.hpp"
+#include "pcl_fuser/core/scan_io.hpp"
+#include "pcl_fuser/core/se3.hpp"
+
+using namespace pcl_fuser;
+
+namespace {
+
+const std::string kSample = std::string(PCL_FUSER_SOURCE_DIR) + "/examples/data/synthetic_room";
+
+struct Sample {
+  ScanSequence seq;
+  PoseList gt;
+};
+
+const Sample& sample() {
+  static const Sample s = [] {
+    Sample out;
+    out.seq = load_scan_folder(kSample);
+    out.gt = load_ground_truth(kSample, out.seq.names);
+    return out;
+  }();
+  return s;
+}
+
+/// FUSER-like error: each scan's pose moved by a random rotation up to max_deg about its own
+/// sensor origin and a translation up to max_m.
+PoseList perturb(const PoseList& gt, double max_deg, double max_m, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  PoseList out;
+  for (const auto& T : gt) {
+    Eigen::Vector3d axis(u(rng), u(rng), u(rng));
+    Eigen::Vector3d dir(u(rng), u(rng), u(rng));
+    Vector6d xi;
+    xi << axis.normalized() * (max_deg * M_PI / 180.0) * std::abs(u(rng)),
+        dir.normalized() * max_m * std::abs(u(rng));
+    out.push_back(T * se3::exp(xi));
+  }
+  return out;
+}
+
+void expect_close_to_gt(const PoseList& pred, const PoseList& gt, const std::vector<int>& scans, double max_deg,
+                        double max_m) {
+  const PoseList g = se3::gauge_fix(gt, 0);
+  const PoseList p = se3::gauge_fix(pred, 0);
+  for (int i : scans) {
+    EXPECT_LT(se3::rotation_error_deg(p[i].block<3, 3>(0, 0), g[i].block<3, 3>(0, 0)), max_deg) << "scan " << i;
+    EXPECT_LT(se3::translation_error(p[i].block<3, 1>(0, 3), g[i].block<3, 1>(0, 3)), max_m) << "scan " << i;
+  }
+}
+
+}  // namespace
+
+TEST(PairSelection, KeepsSpanningTreeAndBestPartners) {
+  // 5 scans on a line: i overlaps i+1 strongly, i+2 weakly.
+  std::vector<std::vector<double>> ov(5, std::vector<double>(5, 0.0));
+  for (int i = 0; i < 5; ++i) {
+    ov[i][i] = 1;
+    if (i + 1 < 5) ov[i][i + 1] = ov[i + 1][i] = 0.6;
+    if (i + 2 < 5) ov[i][i + 2] = ov[i + 2][i] = 0.02;  // below min_overlap
+  }
+  PairSelectionOptions o;
+  o.neighbors = 1;
+  const auto pairs = select_pairs(ov, o);
+  ASSERT_EQ(pairs.size(), 4u);
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_EQ(pairs[k].i, k);
+    EXPECT_EQ(pairs[k].j, k + 1);
+  }
+}
+
+TEST(PairSelection, LayoutOverlapSeesOverlapOnlyWhenPlacedTogether) {
+  const auto& s = sample();
+  PairSelectionOptions o;
+  const auto good = layout_overlap(s.seq.clouds, s.gt, o);
+  PoseList apart = s.gt;
+  apart[1].block<3, 1>(0, 3) += Eigen::Vector3d(100, 0, 0);
+  const auto bad = layout_overlap(s.seq.clouds, apart, o);
+  EXPECT_GT(good[0][1], 0.2);
+  EXPECT_EQ(bad[0][1], 0.0);
+}
+
+TEST(LayoutRefinement, RecoversGroundTruthFromFuserLikeErrors) {
+  const auto& s = sample();
+  const PoseList init = perturb(s.gt, 10.0, 0.3, 7);
+  classical::LayoutRefineOptions o;
+  const AlignResult r = classical::refine_layout(s.seq.clouds, init, o);
+  for (const auto& w : r.warnings) std::cerr << "warning: " << w << "\n";
+  for (const auto& e : r.edges) std::cerr << "edge " << e.i << "-" << e.j << " score " << e.score << " accepted " << e.accepted << "\n";
+  const int n = static_cast<int>(s.seq.size());
+  ASSERT_EQ(r.poses.size(), s.seq.size());
+  EXPECT_LE(r.num_pair_registrations, static_cast<std::size_t>(4 * n));
+  std::vector<int> all(n);
+  for (int i = 0; i < n; ++i) {
+    all[i] = i;
+    EXPECT_TRUE(r.registered[i]) << "scan " << i;
+  }
+  // The initial error is up to 10 deg / 0.3 m; ICP precision is a few centimetres.
+  expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
+}
+
+TEST(LayoutRefinement, WildlyWrongScanIsReportedAndOthersUnaffected) {
+  const auto& s = sample();
+  PoseList init = perturb(s.gt, 5.0, 0.15, 11);
+  const int wrong = 3;
+  init[wrong].block<3, 1>(0, 3) += Eigen::Vector3d(60, -40, 25);
+  classical::LayoutRefineOptions o;
+  const AlignResult r = classical::refine_layout(s.seq.clouds, init, o);
+  bool reported = false;
+  for (const auto& w : r.warnings)
+    if (w.find(std::to_string(wrong)) != std::string::npos) reported = true;
+  EXPECT_TRUE(reported || !r.registered[wrong]) << "the misplaced scan must be reported";
+  std::vector<int> others;
+  for (int i = 0; i < static_cast<int>(s.seq.size()); ++i)
+    if (i != wrong) others.push_back(i);
+  expect_close_to_gt(r.poses, s.gt, others, 1.5, 0.05);
+}
