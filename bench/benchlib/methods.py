@@ -1,0 +1,79 @@
+"""The benchmarked methods and the command line each runs (every one a separate process, so its
+wall time, CPU time and peak RSS are its own, file reading included).
+
+  identity              every scan keeps its sensor frame (the baseline; no process)
+  fuser, fuser-df, fuser+icp, classical-full, classical-sparse
+                        fuser_align --method <name>
+  open3d-tutorial       bench/open3d_multiway.py --variant tutorial (Open3D's multiway recipe)
+  open3d-spanning-tree  bench/open3d_multiway.py --variant spanning-tree (same pairs, MST init)
+  pcl-lum               bench_pcl_lum: pcl::registration::LUM on the classical pairwise edges
+"""
+import json
+import os
+import re
+
+ALL_METHODS = ("identity", "fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse",
+               "open3d-tutorial", "open3d-spanning-tree", "pcl-lum")
+FUSER_METHODS = ("fuser", "fuser-df", "fuser+icp")
+# Methods that register all N(N-1)/2 pairs: their cost grows quadratically.
+ALL_PAIRS_METHODS = ("classical-full", "open3d-tutorial", "open3d-spanning-tree", "pcl-lum")
+
+
+class Models:
+    """The prior / surrogate files the FUSER methods run with, and whether they are trained."""
+
+    def __init__(self, prior, surrogate, trained, label):
+        self.prior, self.surrogate, self.trained, self.label = prior, surrogate, trained, label
+
+
+def command(method, data_dir, pred_path, ctx):
+    """The command line of `method`, or None for identity. ctx: build dir, threads, models, python."""
+    bin_dir, threads = ctx["bin_dir"], str(ctx["threads"])
+    if method in FUSER_METHODS or method.startswith("classical-"):
+        cmd = [os.path.join(bin_dir, "fuser_align"), "--method", method, "--threads", threads,
+               "--out", pred_path]
+        if method in FUSER_METHODS:
+            cmd += ["--model", ctx["models"].prior]
+            if method == "fuser-df":
+                cmd += ["--surrogate", ctx["models"].surrogate]
+        return cmd + [data_dir]
+    if method.startswith("open3d-"):
+        return [ctx["python"], os.path.join(ctx["bench_dir"], "open3d_multiway.py"),
+                "--variant", method[len("open3d-"):], "--out", pred_path, data_dir]
+    if method == "pcl-lum":
+        return [os.path.join(bin_dir, "bench_pcl_lum"), "--threads", threads, "--out", pred_path, data_dir]
+    if method == "identity":
+        return None
+    raise ValueError(f"unknown method '{method}' (known: {', '.join(ALL_METHODS)})")
+
+
+def env_for(method, threads):
+    env = dict(os.environ)
+    env["OMP_NUM_THREADS"] = str(threads)  # Open3D's and PCL's OpenMP loops
+    return env
+
+
+_ALIGN_LINE = re.compile(r"^method \S+: (\d+) scans, (\d+) pairwise registrations, ([0-9.eE+-]+) s$", re.M)
+
+
+def parse_output(method, stdout_text):
+    """What the method reports about itself: pair registrations and its own registration time."""
+    if method in FUSER_METHODS or method.startswith("classical-"):
+        m = _ALIGN_LINE.search(stdout_text)
+        if m:
+            return {"num_pair_registrations": int(m.group(2)), "internal_seconds": float(m.group(3))}
+        return {}
+    for line in reversed(stdout_text.strip().splitlines()):
+        try:
+            j = json.loads(line)
+        except ValueError:
+            continue
+        return {"num_pair_registrations": j.get("num_pair_registrations"),
+                "internal_seconds": j.get("seconds", {}).get("total"), "details": j}
+    return {}
+
+
+def write_identity(scan_names, path):
+    with open(path, "w") as f:
+        for name in scan_names:
+            f.write(name + " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n")

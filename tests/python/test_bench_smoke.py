@@ -1,0 +1,46 @@
+"""Smoke test of the benchmark driver (bench/run): one tiny synthetic dataset, three methods,
+random tiny FUSER weights; checks that the run JSONs, summary.json and REPORT.md are written and
+parse. No timing asserts."""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BIN = Path(os.environ.get("PCL_FUSER_BIN_DIR", ROOT / "build" / "bin"))
+NEEDED = ("fuser_align", "fuser_eval", "fuser_random_weights")
+
+
+@pytest.mark.skipif(not all((BIN / t).is_file() for t in NEEDED), reason=f"needs {', '.join(NEEDED)} in {BIN}")
+def test_bench_quick_smoke(tmp_path):
+    out = tmp_path / "results"
+    no_models = tmp_path / "no_models"  # forces random tiny weights even when trained models are shipped
+    no_models.mkdir()
+    methods = ["identity", "classical-sparse", "fuser"]
+    r = subprocess.run(["/usr/bin/python3", str(ROOT / "bench" / "run"), "--quick", "--datasets", "synth_3",
+                        "--methods", ",".join(methods), "--scaling", "none", "--random-config", "tiny",
+                        "--models", str(no_models), "--build", str(BIN), "--out", str(out)],
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout
+    for m in methods:
+        rec = json.loads((out / "runs" / f"synth_3__{m}.json").read_text())
+        assert rec["status"] == "ok", rec
+        assert rec["num_scans"] == 3
+        assert rec["metrics"]["all"]["num_pairs"] == 3
+        assert len(rec["pairs"]) == 3
+        assert rec["metrics_check"]["agree"], rec["metrics_check"]
+        assert rec["cpu_s"] >= 0 and rec["peak_rss_mb"] >= 0
+        assert "Model name" in rec["machine"] or "os_cpu_count" in rec["machine"]
+    fuser = json.loads((out / "runs" / "synth_3__fuser.json").read_text())
+    assert fuser["accuracy_valid"] is False and "random tiny" in fuser["model"]
+    assert fuser["num_pair_registrations"] == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [x["method"] for x in summary["runs"]] == methods
+    report = (out / "REPORT.md").read_text()
+    assert "## synth_3" in report and "| classical-sparse |" in report
+    assert "no trained model" in report
+    # the identity baseline's numbers in the report come from its run record
+    ident = json.loads((out / "runs" / "synth_3__identity.json").read_text())
+    assert f"| identity | 0 | {ident['metrics']['all']['rotation_ecdf_deg']['3']:.1f} |" in report
