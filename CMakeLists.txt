@@ -16,6 +16,7 @@ option(PCL_FUSER_BUILD_PYTHON "Build the pybind11 module" ON)
 option(PCL_FUSER_BUILD_EXAMPLES "Build the examples" ON)
 option(PCL_FUSER_BUILD_BENCH "Build the benchmark binaries" ON)
 option(PCL_FUSER_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(PCL_FUSER_BUILD_FUZZ "Build the libFuzzer harnesses in tests/fuzz (needs clang)" OFF)
 option(PCL_FUSER_NATIVE "Optimise for the build machine (-march=native; ~2.3x faster FUSER inference, measured by bench_engine)" ON)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

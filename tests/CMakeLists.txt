@@ -17,6 +17,9 @@ foreach(src ${PCL_FUSER_CPP_TESTS})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()
 
+# Fuzz harnesses: corpus replay ctests fuzz_corpus_<harness>; libFuzzer binaries with PCL_FUSER_BUILD_FUZZ.
+add_subdirectory(fuzz)
+
 # Python tests (training package, bindings, CLI) through pytest with Debian's interpreter.
 find_program(PCL_FUSER_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(PCL_FUSER_SYSTEM_PYTHON)
