@@ -20,16 +20,16 @@ using test_util::TempDir;
 
 namespace {
 
-struct Run {
+struct EvalRun {
   int code = -1;
   std::string out, err;
 };
 
-Run run_eval(const std::string& args, const TempDir& dir) {
+EvalRun run_eval(const std::string& args, const TempDir& dir) {
   const std::string out = dir.file("stdout.txt"), err = dir.file("stderr.txt");
   const std::string cmd = std::string(PCL_FUSER_BIN_DIR) + "/fuser_eval " + args + " >" + out + " 2>" + err;
   const int status = std::system(cmd.c_str());
-  Run r;
+  EvalRun r;
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   r.out = io::read_file(out);
   r.err = io::read_file(err);
@@ -83,7 +83,7 @@ TEST(FuserEval, GroundTruthAsPredictionBeatsIdentity) {
     names.push_back(d.names[k]);
   }
   write_poses(dir.file("pred.json"), names, pred);
-  const Run r = run_eval("--data " + dir.file("data") + " --pred " + dir.file("pred.json") + " --json " + dir.file("m.json"), dir);
+  const EvalRun r = run_eval("--data " + dir.file("data") + " --pred " + dir.file("pred.json") + " --json " + dir.file("m.json"), dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("prediction"), std::string::npos);
   EXPECT_NE(r.out.find("identity"), std::string::npos);
@@ -104,7 +104,7 @@ TEST(FuserEval, UnnamedFormatsMatchByOrderAndMissingScansFail) {
   std::filesystem::create_directories(dir.file("data"));
   const Data d = make_data(dir.file("data"));
   write_poses(dir.file("pred.tum"), {}, d.gt);
-  Run r = run_eval("--data=" + dir.file("data") + " --pred=" + dir.file("pred.tum") + " --json " + dir.file("m.json") + " --quiet", dir);
+  EvalRun r = run_eval("--data=" + dir.file("data") + " --pred=" + dir.file("pred.tum") + " --json " + dir.file("m.json") + " --quiet", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(r.out.empty());
   EXPECT_DOUBLE_EQ(nlohmann::json::parse(io::read_file(dir.file("m.json")))["prediction"]["all"]["rr"].get<double>(), 100.0);
@@ -125,7 +125,7 @@ TEST(FuserEval, BadInputExitsWith2) {
   const Data d = make_data(dir.file("data"));
   write_poses(dir.file("pred.txt"), d.names, d.gt);
   const std::string ok = "--data " + dir.file("data") + " --pred " + dir.file("pred.txt");
-  Run r = run_eval("--data " + dir.file("data") + " --pred " + dir.file("missing.txt"), dir);
+  EvalRun r = run_eval("--data " + dir.file("data") + " --pred " + dir.file("missing.txt"), dir);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("fuser_eval: error: "), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("missing.txt"), std::string::npos) << r.err;
@@ -152,7 +152,7 @@ TEST(FuserEval, SharedSet) {
   const std::string s = std::string(PCL_FUSER_SHARED_DATA) + "/stanford_bunny";
   if (!std::filesystem::exists(s + "/poses.txt")) GTEST_SKIP() << "shared data missing";
   TempDir dir;
-  const Run r = run_eval("--data " + s + " --pred " + s + "/poses.txt --json " + dir.file("m.json"), dir);
+  const EvalRun r = run_eval("--data " + s + " --pred " + s + "/poses.txt --json " + dir.file("m.json"), dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(io::read_file(dir.file("m.json")));
   EXPECT_DOUBLE_EQ(j["prediction"]["all"]["rr"].get<double>(), 100.0);

@@ -6,6 +6,7 @@
 
 #include "foundation_test_util.hpp"
 #include "pcl_fuser/core/error.hpp"
+#include "pcl_fuser/core/io_util.hpp"
 #include "pcl_fuser/core/ply_io.hpp"
 #include "pcl_fuser/core/pose_io.hpp"
 #include "pcl_fuser/core/scan_io.hpp"
@@ -65,6 +66,17 @@ TEST(ScanIo, Errors) {
   } catch (const FileError& e) {
     EXPECT_NE(std::string(e.what()).find("bad.pcd"), std::string::npos);
   }
+  // A truncated binary PCD and a header-only one.
+  pcl::PointCloud<pcl::PointXYZ> pc;
+  for (int k = 0; k < 100; ++k) pc.push_back(pcl::PointXYZ(1.0f, 2.0f, static_cast<float>(k)));
+  ASSERT_EQ(pcl::io::savePCDFileBinary(dir.file("full.pcd"), pc), 0);
+  const std::string bytes = io::read_file(dir.file("full.pcd"));
+  test_util::write_text(dir.file("cut.pcd"), bytes.substr(0, bytes.size() - 600));
+  EXPECT_THROW(load_cloud(dir.file("cut.pcd")), FileError);
+  test_util::write_text(dir.file("empty.pcd"),
+                        "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+                        "WIDTH 0\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 0\nDATA ascii\n");
+  EXPECT_TRUE(load_cloud(dir.file("empty.pcd")).empty());
   EXPECT_THROW(load_cloud(dir.file("x.xyz")), FileError);
   write_ply(dir.file("a.ply"), cloud_of(1, 1));
   TempDir other;

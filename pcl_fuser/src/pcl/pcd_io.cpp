@@ -1,5 +1,6 @@
 #include "pcl_fuser/pcl/pcd_io.hpp"
 
+#include <cstdint>
 #include <mutex>
 
 #include <pcl/PCLPointCloud2.h>
@@ -16,12 +17,22 @@ Cloud read_pcd(const std::string& path) {
   pcl::PCLPointCloud2 blob;
   pcl::PCDReader reader;
   // PCDReader prints its own diagnostics through pcl::console; we report the failure ourselves.
-  if (reader.read(path, blob) < 0) throw FileError(path, "PCL cannot read this PCD file (missing, truncated or malformed)");
+  // The header is checked first: PCL 1.13's read() crashes on files whose header declares no
+  // fields or no points (e.g. a text file that is not a PCD).
+  Eigen::Vector4f origin;
+  Eigen::Quaternionf orientation;
+  int version = 0, data_type = 0;
+  unsigned int data_idx = 0;
+  if (reader.readHeader(path, blob, origin, orientation, version, data_type, data_idx) < 0)
+    throw FileError(path, "PCL cannot read this PCD file (missing or malformed header)");
   bool has[3] = {false, false, false};
   for (const auto& f : blob.fields)
     for (int a = 0; a < 3; ++a)
       if (f.name == std::string(1, static_cast<char>('x' + a))) has[a] = true;
-  if (!(has[0] && has[1] && has[2])) throw FileError(path, "PCD file has no x/y/z fields");
+  if (!(has[0] && has[1] && has[2])) throw FileError(path, "not a PCD file with x/y/z fields");
+  if (static_cast<std::uint64_t>(blob.width) * blob.height == 0) return {};
+  if (reader.read(path, blob) < 0)
+    throw FileError(path, "PCL cannot read this PCD file (truncated or malformed data)");
   pcl::PointCloud<pcl::PointXYZ> pc;
   pcl::fromPCLPointCloud2(blob, pc);
   Cloud cloud;
