@@ -48,6 +48,14 @@ inline Cloud make_room(unsigned seed = 1, float spacing = 0.03f) {
   add_box(c, rng, {4.6f, 4.2f, 0.6f}, {5.4f, 4.4f, 1.1f}, spacing);   // sofa back
   add_box(c, rng, {0.9f, 0.5f, 0.75f}, {1.2f, 0.8f, 1.0f}, spacing);  // box on the table
   add_box(c, rng, {3.0f, 0.0f, 1.2f}, {3.8f, 0.15f, 1.8f}, spacing);  // shelf on a wall
+  // A partition wall (both faces) and random clutter: breaks the symmetries of the rectangle.
+  add_box(c, rng, {1.8f, 2.9f, 0.f}, {1.9f, 5.0f, 2.8f}, spacing);
+  std::uniform_real_distribution<float> ux(0.2f, 5.8f), uy(0.2f, 4.8f), us(0.15f, 0.6f), uz(0.0f, 1.6f);
+  for (int k = 0; k < 16; ++k) {
+    const Eigen::Vector3f lo(ux(rng), uy(rng), k % 3 == 0 ? uz(rng) : 0.f);
+    const Eigen::Vector3f hi = lo + Eigen::Vector3f(us(rng), us(rng), 2.f * us(rng));
+    add_box(c, rng, lo, hi.cwiseMin(Eigen::Vector3f(6.f, 5.f, 2.8f)), spacing, lo.z() == 0.f);
+  }
   // Cylinder (column) at (3.5, 2.5), radius 0.25.
   std::uniform_real_distribution<float> u(0.f, 1.f);
   const int cyl = int(2 * 3.14159f * 0.25f * 2.8f / (spacing * spacing));
@@ -80,7 +88,7 @@ struct SyntheticScans {
 /// Scans = points within `radius` of viewpoints on a loop through the room, each in a sensor frame
 /// at the viewpoint with a random rotation (up to max_angle_deg), plus Gaussian noise.
 inline SyntheticScans make_scans(const Cloud& world, int n, unsigned seed, double max_angle_deg = 180.0,
-                                 float radius = 2.6f, float noise = 0.003f) {
+                                 float radius = 2.3f, float noise = 0.003f) {
   std::mt19937 rng(seed);
   std::normal_distribution<float> g(0.f, noise);
   SyntheticScans s;

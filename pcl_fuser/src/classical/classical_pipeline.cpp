@@ -218,6 +218,7 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   const double d0 = opt.max_correspondence_distance > 0 ? opt.max_correspondence_distance : 10.0 * voxel;
   IcpOptions io;
   io.iterations_per_stage = std::max(1, opt.iterations);
+  io.convergence = 1e-5;
   int stride = 4;
   for (double d = d0; d > 1.5 * voxel * 1.01; d *= 0.5) {
     io.stages.emplace_back(d, stride);

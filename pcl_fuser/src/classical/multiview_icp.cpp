@@ -48,7 +48,9 @@ int multiview_icp(const std::vector<ScanFeatures>& scans, PoseList& poses,
       std::vector<int> nn(1);
       std::vector<float> d2(1);
       PointN q;
-      for (const auto& p : *scans[j].points) {
+      const auto& src = *scans[j].points;
+      for (std::size_t k = 0; k < src.size(); k += std::size_t(std::max(1, opt.stride))) {
+        const auto& p = src[k];
         const Eigen::Vector3d x = Rr * p.getVector3fMap().cast<double>() + tr;  // in frame i
         q.x = float(x.x());
         q.y = float(x.y());

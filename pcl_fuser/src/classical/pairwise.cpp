@@ -4,6 +4,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <random>
 
@@ -24,28 +25,38 @@ std::uint64_t pair_seed(std::uint64_t seed, int i, int j) {
 }
 
 std::vector<std::pair<int, int>> match_features(const ScanFeatures& target, const ScanFeatures& source,
-                                                bool mutual, int min_mutual) {
+                                                bool mutual, int min_mutual, int max_queries) {
   if (!target.features || !source.features || !target.feature_tree || !source.feature_tree)
     throw InvalidInput("match_features: scans were preprocessed without features");
   const auto& fs = *source.features;
   const auto& ft = *target.features;
-  std::vector<int> s2t(fs.size(), -1), t2s(ft.size(), -1);
+  // Query subsets (deterministic strides) keep the cost bounded; the mutual check of a match
+  // s -> t is done against the full source set, so it is exact for the queried points.
+  auto stride_of = [&](std::size_t n) {
+    return max_queries > 0 ? std::max<std::size_t>(1, (n + max_queries - 1) / max_queries) : std::size_t(1);
+  };
+  const std::size_t ss = stride_of(fs.size()), st = stride_of(ft.size());
   std::vector<int> idx(1);
   std::vector<float> d2(1);
-  for (std::size_t k = 0; k < fs.size(); ++k)
-    if (target.feature_tree->nearestKSearch(fs[k], 1, idx, d2) == 1) s2t[k] = idx[0];
-  for (std::size_t k = 0; k < ft.size(); ++k)
-    if (source.feature_tree->nearestKSearch(ft[k], 1, idx, d2) == 1) t2s[k] = idx[0];
+  auto nn = [&](const pcl::KdTreeFLANN<Feature>& tree, const Feature& f) {
+    return tree.nearestKSearch(f, 1, idx, d2) == 1 ? idx[0] : -1;
+  };
+  std::vector<std::pair<int, int>> fwd, bwd;  // (source, target)
+  for (std::size_t s = 0; s < fs.size(); s += ss)
+    if (const int t = nn(*target.feature_tree, fs[s]); t >= 0) fwd.emplace_back(int(s), t);
+  for (std::size_t t = 0; t < ft.size(); t += st)
+    if (const int s = nn(*source.feature_tree, ft[t]); s >= 0) bwd.emplace_back(s, int(t));
   std::vector<std::pair<int, int>> out;
-  for (std::size_t s = 0; s < fs.size(); ++s)
-    if (s2t[s] >= 0 && t2s[s2t[s]] == int(s)) out.emplace_back(int(s), s2t[s]);
-  if (mutual && int(out.size()) >= min_mutual) return out;
+  if (mutual) {
+    for (const auto& [s, t] : fwd)
+      if (nn(*source.feature_tree, ft[t]) == s) out.emplace_back(s, t);
+    if (int(out.size()) >= min_mutual) return out;
+  }
   // One-way matches in both directions (deduplicated, deterministic order).
-  out.clear();
-  for (std::size_t s = 0; s < fs.size(); ++s)
-    if (s2t[s] >= 0) out.emplace_back(int(s), s2t[s]);
-  for (std::size_t t = 0; t < ft.size(); ++t)
-    if (t2s[t] >= 0 && s2t[t2s[t]] != int(t)) out.emplace_back(t2s[t], int(t));
+  out = fwd;
+  std::sort(fwd.begin(), fwd.end());
+  for (const auto& m : bwd)
+    if (!std::binary_search(fwd.begin(), fwd.end(), m)) out.push_back(m);
   return out;
 }
 
@@ -249,7 +260,12 @@ PairResult register_pair(const ScanFeatures& target, const ScanFeatures& source,
   PairResult out;
   out.i = i;
   out.j = j;
-  const auto corr = match_features(target, source, opt.mutual, opt.min_mutual);
+  using Clock = std::chrono::steady_clock;
+  auto since = [](Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); };
+  auto t0 = Clock::now();
+  const auto corr = match_features(target, source, opt.mutual, opt.min_mutual, opt.max_match_points);
+  out.seconds_match = since(t0);
+  t0 = Clock::now();
   out.correspondences = static_cast<int>(corr.size());
   std::vector<Eigen::Vector3d> s, t;
   s.reserve(corr.size());
@@ -263,10 +279,13 @@ PairResult register_pair(const ScanFeatures& target, const ScanFeatures& source,
   if (!(ro.min_edge > 0)) ro.min_edge = 2.0 * opt.voxel;
   const RansacResult rr = ransac_rigid(s, t, ro, seed);
   out.ransac_inliers = rr.inliers;
+  out.seconds_ransac = since(t0);
+  t0 = Clock::now();
   if (!rr.valid || rr.inliers < opt.min_inliers) return out;
   IcpOptions io;
   io.iterations_per_stage = opt.icp_iterations;
-  io.stages = {{opt.icp_coarse * opt.voxel, 2}, {opt.icp_fine * opt.voxel, 1}};
+  io.stages = {{opt.icp_coarse * opt.voxel, 4}, {opt.icp_fine * opt.voxel, 2}};
+  io.convergence = 1e-5;
   const IcpResult ir = icp_point_to_plane(target, source, rr.T, io);
   if (!ir.valid) return out;
   out.T_ij = ir.T;
@@ -277,6 +296,7 @@ PairResult register_pair(const ScanFeatures& target, const ScanFeatures& source,
   out.score = std::max(out.fitness, out.fitness_i);
   out.information = information_matrix(target, source, ir.T, fd);
   out.valid = true;
+  out.seconds_icp = since(t0);
   return out;
 }
 

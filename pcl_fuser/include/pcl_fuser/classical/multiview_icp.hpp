@@ -15,7 +15,8 @@ struct MultiviewIcpOptions {
   double max_distance_end = 0.0;    ///< metres; <= 0: same as start
   int reference = 0;
   int threads = 0;
-  double convergence = 1e-7;
+  double convergence = 1e-6;
+  int stride = 2;  ///< source points used per pair: every stride-th
 };
 
 /// Refines `poses` in place over `pairs` (i target, j source). Scans with invalid poses and pairs

@@ -46,6 +46,7 @@ struct PairwiseOptions {
   double voxel = 0.0;                 ///< required > 0; distances below are in voxels
   bool mutual = true;                 ///< mutual NN filter (falls back to one-way if too few)
   int min_mutual = 60;
+  int max_match_points = 4000;        ///< feature queries per direction (stride subset)
   RansacOptions ransac;               ///< inlier_distance/min_edge 0 -> 1.5 / 2 voxels
   double icp_coarse = 3.0;            ///< ICP stages: coarse distance (voxels) ...
   double icp_fine = 1.5;              ///< ... down to the fine distance (voxels)
@@ -67,11 +68,13 @@ struct PairResult {
   int ransac_inliers = 0;
   int correspondences = 0;  ///< feature correspondences fed to RANSAC
   Matrix6d information = Matrix6d::Zero();
+  double seconds_match = 0.0, seconds_ransac = 0.0, seconds_icp = 0.0;  ///< diagnostics
 };
 
 /// Feature correspondences (source index, target index).
+/// At most max_queries (<= 0: all) feature queries per direction (deterministic stride).
 std::vector<std::pair<int, int>> match_features(const ScanFeatures& target, const ScanFeatures& source,
-                                                bool mutual, int min_mutual);
+                                                bool mutual, int min_mutual, int max_queries = 0);
 
 /// Seeded RANSAC for T with target_k ~ T source_k; 3-point samples, edge-length prerejection.
 RansacResult ransac_rigid(const std::vector<Eigen::Vector3d>& source,

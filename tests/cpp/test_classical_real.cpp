@@ -1,0 +1,79 @@
+// Classical pipeline on the real shared sequences (skipped if the data folder is absent).
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "pcl_fuser/classical/classical_pipeline.hpp"
+#include "pcl_fuser/core/scan_io.hpp"
+#include "pcl_fuser/core/se3.hpp"
+
+using namespace pcl_fuser;
+
+namespace {
+
+struct PairStats {
+  double rr = 0, median_re = 0, median_te = 0;
+};
+
+double median(std::vector<double> v) {
+  if (v.empty()) return INFINITY;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+/// RR (RE < 15 deg, TE < rr_te), median RE/TE over all pairs; missing poses count as failures.
+PairStats pair_stats(const PoseList& pred, const PoseList& gt, double rr_te) {
+  std::vector<double> re, te;
+  int ok = 0, total = 0;
+  for (std::size_t i = 0; i < gt.size(); ++i)
+    for (std::size_t j = i + 1; j < gt.size(); ++j) {
+      ++total;
+      if (!is_valid_pose(pred[i]) || !is_valid_pose(pred[j])) {
+        re.push_back(INFINITY);
+        te.push_back(INFINITY);
+        continue;
+      }
+      const Pose P = se3::inverse(pred[i]) * pred[j], G = se3::inverse(gt[i]) * gt[j];
+      re.push_back(se3::rotation_error_deg(P.topLeftCorner<3, 3>(), G.topLeftCorner<3, 3>()));
+      te.push_back((P.topRightCorner<3, 1>() - G.topRightCorner<3, 1>()).norm());
+      ok += re.back() < 15.0 && te.back() < rr_te;
+    }
+  return {100.0 * ok / std::max(1, total), median(re), median(te)};
+}
+
+struct Case {
+  const char* name;
+  double rr_te;       ///< translation threshold of RR (scale-aware for the bunny)
+  double min_rr;      ///< required RR of classical-full
+  double max_med_re;  ///< required median RE (deg)
+};
+
+class ClassicalReal : public ::testing::TestWithParam<Case> {};
+
+}  // namespace
+
+TEST_P(ClassicalReal, BeatsIdentityWithHighRecall) {
+  const Case c = GetParam();
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/" + c.name;
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  const ScanSequence seq = load_scan_folder(dir);
+  const PoseList gt = load_ground_truth(dir, seq.names);
+  classical::ClassicalOptions opt;
+  const AlignResult r = classical::register_classical(seq.clouds, opt);
+  const PairStats s = pair_stats(r.poses, gt, c.rr_te);
+  const PairStats id = pair_stats(PoseList(gt.size(), Pose::Identity()), gt, c.rr_te);
+  std::printf("[classical-full] %-28s RR %.1f%% (identity %.1f%%)  median RE %.3f deg  TE %.4f m  #pairs %zu  %.1fs\n",
+              c.name, s.rr, id.rr, s.median_re, s.median_te, r.num_pair_registrations, r.seconds);
+  for (const auto& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
+  EXPECT_GT(s.rr, id.rr);
+  EXPECT_GE(s.rr, c.min_rr);
+  EXPECT_LT(s.median_re, c.max_med_re);
+  EXPECT_TRUE(r.poses[0].isApprox(Pose::Identity(), 1e-12));
+}
+
+INSTANTIATE_TEST_SUITE_P(SharedData, ClassicalReal,
+                         ::testing::Values(Case{"3dmatch_redkitchen_frag6", 0.3, 90.0, 3.0},
+                                           Case{"3dmatch_toolbox_rgbd_clip10", 0.3, 95.0, 3.0},
+                                           Case{"stanford_bunny", 0.01, 80.0, 3.0}),
+                         [](const auto& info) { return std::string(info.param.name); });
