@@ -8,7 +8,8 @@
 //    each downsampled point of j, moved by T_ij, paired with its nearest neighbour in i within
 //    1.5 voxels;
 // 3. initial poses from the maximum spanning tree of the edge scores (rooted at scan 0);
-// 4. LUM: one vertex per scan (downsampled cloud, initial pose), setCorrespondences per edge,
+// 4. LUM: one vertex per scan (downsampled cloud placed by its initial pose, zero LUM pose, as
+//    PCL's pcl_lum tool feeds it), setCorrespondences per edge,
 //    compute(); further rounds re-pair the same edges at LUM's current poses (as PCL's own
 //    `pcl_lum` tool iterates) and compute() again.
 // Scans outside scan 0's component get NaN poses (scored as failed pairs). Prints one JSON line
@@ -92,15 +93,6 @@ PoseList spanning_tree_poses(int n, const std::vector<Edge>& edges, int root) {
   return poses;
 }
 
-Eigen::Vector6f lum_pose(const Pose& T) {
-  Eigen::Affine3f a(T.cast<float>());
-  float x, y, z, roll, pitch, yaw;
-  pcl::getTranslationAndEulerAngles(a, x, y, z, roll, pitch, yaw);
-  Eigen::Vector6f v;
-  v << x, y, z, roll, pitch, yaw;
-  return v;
-}
-
 int run(int argc, char** argv) {
   cli::ArgParser args("bench_pcl_lum", "pcl::registration::LUM on the project's pairwise correspondences");
   args.option("out", "FILE", "write poses (.txt .json .g2o ...)", "", true)
@@ -108,14 +100,14 @@ int run(int argc, char** argv) {
       .option("threads", "N", "threads of the pairwise stage, 0 = all cores", "0")
       .option("voxel", "M", "voxel in metres, 0 = the classical auto voxel", "0")
       .option("seed", "S", "RANSAC seed", "0")
-      .option("rounds", "R", "LUM rounds (round 1 uses the pairwise correspondences)", "3")
+      .option("rounds", "R", "LUM rounds (round 1 uses the pairwise correspondences); 0 = the spanning-tree poses only", "3")
       .option("iterations", "K", "LUM iterations per round", "10")
       .positionals("DIR", "a folder of scan_*.ply / *.pcd", 1, 1);
   args.parse(argc, argv);
   const int threads = static_cast<int>(args.get_int("threads"));
   const int rounds = static_cast<int>(args.get_int("rounds"));
   const int iterations = static_cast<int>(args.get_int("iterations"));
-  if (rounds < 1 || iterations < 1) throw InvalidInput("--rounds and --iterations must be >= 1");
+  if (rounds < 0 || iterations < 1) throw InvalidInput("--rounds must be >= 0 and --iterations >= 1");
   const std::string graph_name = args.get("graph");
   if (graph_name != "full" && graph_name != "sparse") throw InvalidInput("--graph must be full or sparse");
 
@@ -161,9 +153,13 @@ int run(int argc, char** argv) {
   pcl::registration::LUM<pcl::PointXYZ> lum;
   for (int s = 0; s < n; ++s) {
     if (!is_valid_pose(init[s])) continue;
+    // As PCL's pcl_lum tool: clouds enter already placed (here by the spanning tree) with a zero
+    // LUM pose; LUM's transformation then corrects the initial pose. (Nonzero initial LUM poses
+    // made one LUM iteration move 0.2-degree-accurate poses by ~10 degrees in our tests.)
     auto cloud = pcl::make_shared<pcl::PointCloud<pcl::PointXYZ>>();
     pcl::copyPointCloud(*feats[s].points, *cloud);
-    vertex[s] = static_cast<int>(lum.addPointCloud(cloud, lum_pose(init[s])));
+    pcl::transformPointCloud(*cloud, *cloud, Eigen::Affine3f(init[s].cast<float>()));
+    vertex[s] = static_cast<int>(lum.addPointCloud(cloud, Eigen::Vector6f::Zero()));
   }
   lum.setMaxIterations(iterations);
   lum.setConvergenceThreshold(0.0f);
@@ -176,8 +172,8 @@ int run(int argc, char** argv) {
       if (vertex[ed.i] < 0 || vertex[ed.j] < 0) continue;
       pcl::CorrespondencesPtr c = edge_corrs[e];
       if (round > 0) {  // re-pair at LUM's current relative pose
-        const Pose Ti = lum.getTransformation(vertex[ed.i]).matrix().cast<double>();
-        const Pose Tj = lum.getTransformation(vertex[ed.j]).matrix().cast<double>();
+        const Pose Ti = lum.getTransformation(vertex[ed.i]).matrix().cast<double>() * init[ed.i];
+        const Pose Tj = lum.getTransformation(vertex[ed.j]).matrix().cast<double>() * init[ed.j];
         c = correspondences(feats[ed.i], feats[ed.j], se3::inverse(Ti) * Tj, max_distance);
       }
       if (c->size() < min_corrs) c = pcl::make_shared<pcl::Correspondences>();  // drops the edge
@@ -191,7 +187,7 @@ int run(int argc, char** argv) {
   PoseList poses(n, invalid_pose());
   for (int s = 0; s < n; ++s)
     if (vertex[s] >= 0) {
-      const Pose T = lum.getTransformation(vertex[s]).matrix().cast<double>();
+      const Pose T = lum.getTransformation(vertex[s]).matrix().cast<double>() * init[s];
       if (T.allFinite()) poses[s] = T;
     }
   poses = se3::gauge_fix(poses, 0);
