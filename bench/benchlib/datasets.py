@@ -57,11 +57,15 @@ def prepare(name, shared_data, work_dir, repo_root, python="/usr/bin/python3"):
         frames = list(RGBD_FRAMES)[::k]
         folder = os.path.join(work_dir, name)
         if not _ready(folder):
-            code = ("import sys; from fuser_train.data import load_3dmatch_rgbd, save_folder;"
+            # The raw pose.txt rotations are orthonormal to ~1e-4 only; as for the shared clip10
+            # folder, they are projected onto SO(3) (otherwise RE of near-perfect poses depends on
+            # the arccos / atan2 formula by up to ~0.08 deg).
+            code = ("import sys, numpy as np; from fuser_train.data import load_3dmatch_rgbd, save_folder, project_rotation;"
                     "frames=[int(f) for f in sys.argv[2].split(',')];"
                     "seq=load_3dmatch_rgbd(sys.argv[1], frames=frames, stride=2);"
+                    "seq.poses=np.stack([project_rotation(T) for T in seq.poses]);"
                     "save_folder(seq, sys.argv[3], '# ' + sys.argv[4] + '\\n- Origin: single RGB-D frames '"
-                    " + sys.argv[2] + ' of ' + sys.argv[1] + ' (fuser_train.data.load_3dmatch_rgbd, stride 2, 0<z<6 m).\\n"
+                    " + sys.argv[2] + ' of ' + sys.argv[1] + ' (fuser_train.data.load_3dmatch_rgbd, stride 2, 0<z<6 m; rotations projected onto SO(3)).\\n"
                     "- Names: scan_XXX in frame order; poses.txt = camera -> world from frame-*.pose.txt.\\n')")
             _run_python(python, repo_root, ["-c", code, raw, ",".join(map(str, frames)), folder, name])
         return Dataset(name, "rgbd", folder, len(frames), f"3DMatch toolbox RGB-D frames {frames[0]}..{frames[-1]} every {k}")

@@ -57,7 +57,10 @@ def python_check(eval_json, data_dir, pred_path):
         summary_diff = max(summary_diff, abs(summ.get(f"TE@{t}", 0.0) - cpp["translation_ecdf_m"][_key(t)]))
     # A pair within ~1e-6 of a threshold may fall on either side (arccos vs atan2): allow 1 pair.
     tol_pct = 100.0 / max(1, len(RE)) + 1e-9
-    agree = failed_mismatch == 0 and max_re < 1e-3 and max_te < 1e-6 and summary_diff <= tol_pct
+    # Per pair: fuser_eval uses atan2, fuser_train.metrics arccos of the trace; for poses that are
+    # orthonormal only to eps (float32 outputs: eps ~ 1e-7) they differ by up to ~sqrt(eps) rad
+    # (~0.02 deg) on near-zero errors.
+    agree = failed_mismatch == 0 and max_re < 0.02 and max_te < 1e-5 and summary_diff <= tol_pct
     return {"python_rr": summ.get("RR"), "fuser_eval_rr": cpp["rr"], "max_re_diff_deg": max_re,
             "max_te_diff_m": max_te, "max_summary_diff_pct": summary_diff, "failed_mismatch": failed_mismatch,
             "agree": bool(agree)}
