@@ -26,18 +26,31 @@ using namespace pcl_fuser;
 namespace {
 
 template <typename T>
-Cloud copy_points(const py::array& array) {
+Cloud copy_points(const py::array& array, const Eigen::Vector3d& offset = Eigen::Vector3d::Zero()) {
   const auto a = array.unchecked<T, 2>();  // honours strides: no contiguity needed
   Cloud cloud;
   cloud.reserve(static_cast<std::size_t>(a.shape(0)));
   for (py::ssize_t k = 0; k < a.shape(0); ++k)
-    cloud.emplace_back(static_cast<float>(a(k, 0)), static_cast<float>(a(k, 1)),
-                       static_cast<float>(a(k, 2)));
+    cloud.emplace_back(static_cast<float>(a(k, 0) - offset.x()), static_cast<float>(a(k, 1) - offset.y()),
+                       static_cast<float>(a(k, 2) - offset.z()));
   return cloud;
 }
 
+/// Centring offset of a float64 (M, 3) array, computed in double (see centring_offset).
+Eigen::Vector3d offset_of_double_array(const py::array& array) {
+  const auto a = array.unchecked<double, 2>();
+  std::vector<double> xyz;
+  xyz.reserve(static_cast<std::size_t>(a.shape(0)) * 3);
+  for (py::ssize_t k = 0; k < a.shape(0); ++k)
+    for (int d = 0; d < 3; ++d) xyz.push_back(a(k, d));
+  return centring_offset(xyz.data(), static_cast<std::size_t>(a.shape(0)));
+}
+
 /// (M, 3) float32/float64 array -> Cloud. `what` names the argument in error messages.
-Cloud to_cloud(const py::handle& object, const std::string& what, bool require_finite) {
+/// centre_offset (float64 arrays only): if given, far-away points are centred in double before
+/// the float conversion and the offset used is stored there (zero for float32 arrays).
+Cloud to_cloud(const py::handle& object, const std::string& what, bool require_finite,
+               Eigen::Vector3d* centre_offset = nullptr) {
   if (!py::isinstance<py::array>(object))
     throw InvalidInput(what + ": expected a numpy array of shape (M, 3), got " +
                        std::string(py::str(py::type::of(object).attr("__name__"))));
@@ -49,10 +62,14 @@ Cloud to_cloud(const py::handle& object, const std::string& what, bool require_f
     throw InvalidInput(what + ": expected shape (M, 3), got " + shape + (array.ndim() == 1 ? ",)" : ")"));
   }
   Cloud cloud;
+  if (centre_offset) centre_offset->setZero();
   if (array.dtype().is(py::dtype::of<float>()))
     cloud = copy_points<float>(array);
-  else if (array.dtype().is(py::dtype::of<double>()))
-    cloud = copy_points<double>(array);
+  else if (array.dtype().is(py::dtype::of<double>())) {
+    Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+    if (centre_offset) *centre_offset = offset = offset_of_double_array(array);
+    cloud = copy_points<double>(array, offset);
+  }
   else
     throw InvalidInput(what + ": dtype must be float32 or float64, got " +
                        std::string(py::str(array.dtype())));
@@ -65,11 +82,14 @@ Cloud to_cloud(const py::handle& object, const std::string& what, bool require_f
   return cloud;
 }
 
-std::vector<Cloud> to_clouds(const py::sequence& clouds, bool require_finite) {
+std::vector<Cloud> to_clouds(const py::sequence& clouds, bool require_finite,
+                             std::vector<Eigen::Vector3d>* centre_offsets = nullptr) {
   std::vector<Cloud> out;
   out.reserve(clouds.size());
+  if (centre_offsets) centre_offsets->assign(clouds.size(), Eigen::Vector3d::Zero());
   for (std::size_t i = 0; i < clouds.size(); ++i)
-    out.push_back(to_cloud(clouds[i], "clouds[" + std::to_string(i) + "]", require_finite));
+    out.push_back(to_cloud(clouds[i], "clouds[" + std::to_string(i) + "]", require_finite,
+                           centre_offsets ? &(*centre_offsets)[i] : nullptr));
   return out;
 }
 
@@ -196,7 +216,13 @@ class Engine {
   py::dict align(const py::sequence& clouds) {
     if (py::isinstance<py::str>(clouds) || py::isinstance<py::array>(clouds))
       throw InvalidInput("clouds: expected a list of (M, 3) arrays");
-    std::vector<Cloud> scans = to_clouds(clouds, true);
+    // Huge coordinates (georeferenced scans, 1e7 m offsets): a float64 scan farther than
+    // kCentringDistance is centred in double on its own offset o_i (its rounded mean) before the
+    // float conversion, so no precision is lost; the poses are mapped back exactly
+    // (uncentre_result: T_i <- Translate(o_ref) T_i Translate(-o_i)). Per-scan offsets, as each
+    // scan may live in its own frame; the methods see every scan in its own frame only.
+    std::vector<Eigen::Vector3d> offsets;
+    std::vector<Cloud> scans = to_clouds(clouds, true, &offsets);
     if (scans.size() < 2)
       throw InvalidInput("need at least two clouds, got " + std::to_string(scans.size()));
     AlignResult result;
@@ -204,6 +230,7 @@ class Engine {
       py::gil_scoped_release release;
       std::lock_guard<std::mutex> lock(mutex_);
       result = registration_.align(scans);
+      uncentre_result(result, offsets, registration_.options().reference);
     }
     return result_to_dict(result);
   }

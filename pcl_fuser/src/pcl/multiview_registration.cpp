@@ -87,6 +87,55 @@ Cloud voxel_downsample(const Cloud& cloud, double voxel) {
   return vox.voxels.means;
 }
 
+Pose translation(const Eigen::Vector3d& o) {
+  Pose T = Pose::Identity();
+  T.block<3, 1>(0, 3) = o;
+  return T;
+}
+
+/// Per-scan centring of far-away float scans (in place; see align()). Returns the offsets and
+/// warns when the float input has lost precision already.
+std::vector<Eigen::Vector3d> centre_far_scans(std::vector<Cloud>& scans, std::vector<std::string>& warnings) {
+  std::vector<Eigen::Vector3d> offsets(scans.size(), Eigen::Vector3d::Zero());
+  for (std::size_t i = 0; i < scans.size(); ++i) {
+    Cloud& c = scans[i];
+    double far = 0.0;
+    for (const auto& p : c) far = std::max(far, static_cast<double>(p.cwiseAbs().maxCoeff()));
+    if (far <= kCentringDistance) continue;
+    if (far > 1e5) {
+      const double spacing = std::ldexp(1.0, std::ilogb(far) - 23);  // float32 ulp at `far`
+      warnings.push_back("scan " + std::to_string(i) + ": coordinates up to " + std::to_string(far) +
+                         " m from the origin; float32 resolution there is " + std::to_string(spacing) +
+                         " m, so the input is already quantised. Subtract a common offset in double "
+                         "precision before converting to float (the Python module does this for float64 arrays)");
+    }
+    std::vector<double> xyz;
+    xyz.reserve(c.size() * 3);
+    for (const auto& p : c)
+      for (int d = 0; d < 3; ++d) xyz.push_back(p[d]);
+    offsets[i] = centring_offset(xyz.data(), c.size());
+    for (auto& p : c) p = (p.cast<double>() - offsets[i]).cast<float>();
+  }
+  return offsets;
+}
+
+/// Warnings for scans far outside the FUSER models' training range.
+void warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warnings) {
+  for (std::size_t i = 0; i < scans.size(); ++i) {
+    Eigen::Vector3f lo = scans[i][0], hi = scans[i][0];
+    for (const auto& p : scans[i]) {
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    const double extent = (hi - lo).norm();
+    if (extent < kFuserMinExtent || extent > kFuserMaxExtent)
+      warnings.push_back("scan " + std::to_string(i) + ": extent " + std::to_string(extent) +
+                         " m (bounding-box diagonal) is far outside the FUSER models' training range (" +
+                         std::to_string(kFuserMinExtent) + " to " + std::to_string(kFuserMaxExtent) +
+                         " m, indoor scans); expect poor poses, or use a classical method or rescale the data");
+  }
+}
+
 /// Edges and per-scan fitness of a layout without correspondences (fuser, fuser-df): pairs whose
 /// placed scans share occupied cells.
 void describe_layout(const std::vector<Cloud>& scans, AlignResult& r, int threads) {
@@ -115,6 +164,39 @@ void describe_layout(const std::vector<Cloud>& scans, AlignResult& r, int thread
 }
 
 }  // namespace
+
+Eigen::Vector3d centring_offset(const double* points, std::size_t n) {
+  double far = 0.0;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  std::size_t finite = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const Eigen::Vector3d p(points[3 * k], points[3 * k + 1], points[3 * k + 2]);
+    if (!p.allFinite()) continue;
+    far = std::max(far, p.cwiseAbs().maxCoeff());
+    sum += p;
+    ++finite;
+  }
+  if (finite == 0 || far <= kCentringDistance) return Eigen::Vector3d::Zero();
+  const Eigen::Vector3d mean = sum / static_cast<double>(finite);
+  return Eigen::Vector3d(std::round(mean.x()), std::round(mean.y()), std::round(mean.z()));
+}
+
+void uncentre_result(AlignResult& r, const std::vector<Eigen::Vector3d>& offsets, int reference) {
+  bool any = false;
+  for (const auto& o : offsets) any = any || !o.isZero(0.0);
+  if (!any) return;
+  if (reference < 0 || static_cast<std::size_t>(reference) >= offsets.size() || r.poses.size() != offsets.size())
+    throw InvalidInput("uncentre_result: offsets/poses/reference do not match");
+  const Pose to_ref = translation(offsets[reference]);
+  for (std::size_t i = 0; i < r.poses.size(); ++i)
+    if (is_valid_pose(r.poses[i])) r.poses[i] = to_ref * r.poses[i] * translation(-offsets[i]);
+  for (auto& e : r.edges) {
+    if (e.i < 0 || e.j < 0 || static_cast<std::size_t>(std::max(e.i, e.j)) >= offsets.size()) continue;
+    if (e.T_ij.allFinite()) e.T_ij = translation(offsets[e.i]) * e.T_ij * translation(-offsets[e.j]);
+    const Matrix6d A = se3::adjoint(translation(-offsets[e.i]));  // Ad(Translate(o_i))^-1
+    e.information = A.transpose() * e.information * A;
+  }
+}
 
 const std::vector<std::string>& available_methods() {
   static const std::vector<std::string> methods = {"fuser", "fuser-df", "fuser+icp", "classical-full",
@@ -154,7 +236,14 @@ struct MultiviewRegistration::Impl {
     std::vector<Cloud> input = scans;
     if (options.voxel > 0)
       for (auto& c : input) c = voxel_downsample(c, options.voxel);
-    PoseList poses = prior->predict(input).poses;
+    const engine::FuserOutput out = prior->predict(input);
+    PoseList poses = out.poses;
+    for (std::size_t i = 0; i < out.num_superpoints.size(); ++i)
+      if (out.num_superpoints[i] < kFuserMinSuperpoints)
+        r.warnings.push_back("scan " + std::to_string(i) + ": only " + std::to_string(out.num_superpoints[i]) +
+                             " superpoints at the model's voxel size (" + std::to_string(prior->config().voxel) +
+                             " m); the scan is too small or too sparse for FUSER (fewer than " +
+                             std::to_string(kFuserMinSuperpoints) + ")");
     if (options.progress) options.progress("fuser", 1.0);
     if (options.method == "fuser-df" || (options.method == "fuser+icp" && !options.surrogate.empty())) {
       auto surrogate = model(options.surrogate, "surrogate");
@@ -165,16 +254,31 @@ struct MultiviewRegistration::Impl {
       poses = engine::refine_with_model(*surrogate, input, poses, d);
       if (options.progress) options.progress("fuser-df", 1.0);
     }
-    (void)r;
     return poses;
   }
 
   AlignResult run(const std::vector<Cloud>& raw) {
+    std::vector<std::string> precision;  // float32 precision warnings, attached to any error
+    try {
+      return run_checked(raw, precision);
+    } catch (const FileError&) {
+      throw;
+    } catch (const InvalidInput& e) {
+      if (precision.empty()) throw;
+      throw InvalidInput(std::string(e.what()) + " (note: " + precision.front() + ")");
+    }
+  }
+
+  AlignResult run_checked(const std::vector<Cloud>& raw, std::vector<std::string>& precision) {
     AlignResult r;
     const auto t0 = std::chrono::steady_clock::now();
-    const auto scans = clean_scans(raw, options, r.warnings);
+    auto scans = clean_scans(raw, options, r.warnings);
+    const auto offsets = centre_far_scans(scans, r.warnings);
+    for (const auto& w : r.warnings)
+      if (w.find("float32 resolution") != std::string::npos) precision.push_back(w);
     const int n = static_cast<int>(scans.size());
     const std::string& m = options.method;
+    if (m == "fuser" || m == "fuser-df" || m == "fuser+icp") warn_scale(scans, r.warnings);
 
     if (m == "classical-full" || m == "classical-sparse") {
       classical::ClassicalOptions c;
@@ -210,6 +314,7 @@ struct MultiviewRegistration::Impl {
     }
     for (int i = 0; i < n; ++i)
       if (!is_valid_pose(r.poses[i])) r.registered[i] = false;
+    uncentre_result(r, offsets, options.reference);
     r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return r;
   }

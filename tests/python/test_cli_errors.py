@@ -1,0 +1,144 @@
+"""fuser_align on bad input, through a subprocess: exit 2 with a one-line 'fuser_align: error:'
+message that names the problem (and the file), never a crash, a traceback or a partial output
+file; exit 0 on a good run. (Exit 1 = internal error; no user input should reach it.)"""
+import os
+import struct
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+BIN = Path(os.environ.get("PCL_FUSER_BIN_DIR", REPO / "build" / "bin"))
+ALIGN = BIN / "fuser_align"
+
+pytestmark = pytest.mark.skipif(not ALIGN.exists(), reason=f"fuser_align not built in {BIN}")
+
+
+def write_ply(path, pts):
+    pts = np.asarray(pts, dtype="<f4")
+    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(pts)}\n"
+              "property float x\nproperty float y\nproperty float z\nend_header\n").encode()
+    Path(path).write_bytes(header + pts.tobytes())
+
+
+def room(seed, n=3000):
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform(0, 2, n), rng.uniform(0, 2, n)
+    k = np.arange(n) % 3
+    p = np.where((k == 0)[:, None], np.c_[a, b, 0 * a], np.where((k == 1)[:, None], np.c_[a, 0 * a, b / 2],
+                                                                 np.c_[0 * a, b, a / 2]))
+    return p + rng.normal(0, 0.003, p.shape)
+
+
+@pytest.fixture()
+def scans(tmp_path):
+    d = tmp_path / "scans"
+    d.mkdir()
+    base = room(1)
+    write_ply(d / "scan_000.ply", base)
+    c, s = np.cos(0.2), np.sin(0.2)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    write_ply(d / "scan_001.ply", (base - [0.1, 0.05, 0]) @ R)
+    return d
+
+
+def run(*args, timeout=120):
+    p = subprocess.run([str(ALIGN), *map(str, args)], capture_output=True, text=True, timeout=timeout)
+    assert "Traceback" not in p.stderr and "terminate called" not in p.stderr, p.stderr
+    assert p.returncode >= 0, f"killed by signal {-p.returncode}: {p.stderr}"
+    return p
+
+
+def expect_error(p, *parts):
+    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
+    assert "fuser_align: error:" in p.stderr, p.stderr
+    for part in parts:
+        assert part in p.stderr, (part, p.stderr)
+
+
+FAST = ("--method", "classical-sparse", "--voxel", "0.1", "--threads", "2", "--quiet")
+
+
+def test_good_run_exits_0_and_writes_atomically(scans, tmp_path):
+    out = tmp_path / "poses.txt"
+    p = run(*FAST, "--out", out, scans)
+    assert p.returncode == 0, p.stderr
+    lines = out.read_text().split("\n")
+    assert lines[0].startswith("scan_000 1 0 0 0")
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["poses.txt", "scans"]
+
+
+def test_missing_input_and_too_few_scans(scans, tmp_path):
+    expect_error(run(*FAST, tmp_path / "nope"), str(tmp_path / "nope"))
+    expect_error(run(*FAST, scans / "scan_000.ply"), "at least two")  # one positional = a folder
+    one = tmp_path / "one"
+    one.mkdir()
+    write_ply(one / "scan_000.ply", room(3))
+    expect_error(run(*FAST, one), "at least two")
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    expect_error(run(*FAST, empty), str(empty))
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--method", "fuzer"), "unknown method 'fuzer'"),
+    (("--voxel", "-1"), "voxel size"),
+    (("--voxel", "abc"), "abc"),
+    (("--threads", "-2"), "thread count"),
+    (("--reference", "5"), "reference index 5 is out of range for 2 scans"),
+    (("--steps", "0"), "diffusion steps"),
+    (("--max-points", "-5"), "--max-points"),
+    (("--no-such-option",), "no-such-option"),
+])
+def test_bad_parameters(scans, args, message):
+    base = ["--method", "classical-sparse", "--voxel", "0.1", "--threads", "2", "--quiet"]
+    for k in range(0, len(args) - 1, 2):  # later options override earlier ones
+        if args[k] in base:
+            i = base.index(args[k])
+            del base[i:i + 2]
+    expect_error(run(*base, *args, scans), message)
+
+
+def test_damaged_scan_files_are_named(scans):
+    data = (scans / "scan_001.ply").read_bytes()
+    (scans / "scan_001.ply").write_bytes(data[:-100])
+    expect_error(run(*FAST, scans), "scan_001.ply", "truncated")
+    (scans / "scan_001.ply").write_bytes(b"ply\nformat binary_middle_endian 1.0\nend_header\n")
+    expect_error(run(*FAST, scans), "scan_001.ply", "format")
+    (scans / "scan_001.ply").write_bytes(b"\x00\x01garbage")
+    expect_error(run(*FAST, scans), "scan_001.ply", "not a PLY")
+    nan = np.full((100, 3), np.nan)
+    write_ply(scans / "scan_001.ply", nan)
+    expect_error(run(*FAST, scans), "scan 1 has no finite points")
+
+
+def test_bad_ground_truth_and_model_files(scans, tmp_path):
+    gt = tmp_path / "gt.txt"
+    gt.write_text("scan_000 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\nscan_001 1 0 0 0 0 1 0 0 0 0 1 0\n")
+    expect_error(run(*FAST, "--gt", gt, scans), str(gt), "line 2")
+    gt.write_text("scan_000 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n")
+    expect_error(run(*FAST, "--gt", gt, scans), "scan_001")
+    log = tmp_path / "gt.log"
+    log.write_text("0 1 2\n1 0 0 0\n0 5 0 0\n0 0 1 0\n0 0 0 1\n")
+    expect_error(run(*FAST, "--gt", log, scans), str(log), "not a rotation")
+    expect_error(run(*FAST, "--gt", tmp_path / "gt.xyz", scans), "gt.xyz")
+    model = tmp_path / "model.safetensors"
+    model.write_bytes(struct.pack("<Q", 1000) + b"{}")
+    expect_error(run("--method", "fuser", "--model", model, "--quiet", scans), str(model), "header length")
+    model.write_bytes(b"\x01\x02")
+    expect_error(run("--method", "fuser", "--model", model, "--quiet", scans), str(model), "truncated")
+
+
+def test_failed_outputs_leave_no_partial_file(scans, tmp_path):
+    target = tmp_path / "out.g2o"
+    target.mkdir()
+    expect_error(run(*FAST, "--out", target, scans), "out.g2o")
+    assert list(target.iterdir()) == []
+    expect_error(run(*FAST, "--out", tmp_path / "no" / "dir" / "p.txt", scans), "p.txt")
+    expect_error(run(*FAST, "--out", tmp_path / "poses.xyz", scans), "poses.xyz")
+    merged = tmp_path / "merged.ply"
+    merged.mkdir()
+    expect_error(run(*FAST, "--merged", merged, scans), "merged.ply")
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["merged.ply", "out.g2o", "scans"]
