@@ -72,7 +72,7 @@ def test_good_run_exits_0_and_writes_atomically(scans, tmp_path):
 
 def test_missing_input_and_too_few_scans(scans, tmp_path):
     expect_error(run(*FAST, tmp_path / "nope"), str(tmp_path / "nope"))
-    expect_error(run(*FAST, scans / "scan_000.ply"), "at least two")  # one positional = a folder
+    expect_error(run(*FAST, scans / "scan_000.ply"), "scan_000.ply", "not a folder")  # one positional = a folder
     one = tmp_path / "one"
     one.mkdir()
     write_ply(one / "scan_000.ply", room(3))
