@@ -119,7 +119,11 @@ def test_degenerate_clouds_give_a_sane_result(method, tiny_model):
     a = room(2)
     model = tiny_model if method == "fuser" else None
     for degenerate in (np.array([[0.3, 0.2, 1.0]]), np.tile([1.0, -2.0, 3.0], (300, 1))):
-        r = pcl_fuser.register([a, degenerate], method=method, voxel_size=0.1, threads=2, model=model)
+        try:
+            r = pcl_fuser.register([a, degenerate], method=method, voxel_size=0.1, threads=2, model=model)
+        except ValueError as e:  # documented alternative: a clear error naming the scan
+            assert "scan 1" in str(e), e
+            continue
         assert r.poses.shape == (2, 4, 4)
         np.testing.assert_array_equal(r.poses[0], np.eye(4))
         if np.isfinite(r.poses[1]).all():
