@@ -128,7 +128,9 @@ std::vector<std::string_view> split_lines(std::string_view text) {
 std::string_view strip_comment(std::string_view line) {
   const auto hash = line.find('#');
   if (hash != std::string_view::npos) line = line.substr(0, hash);
-  const auto is_ws = [](char c) { return c == ' ' || c == '\t' || c == '\r'; };
+  // The same whitespace as split_ws: a line that is not empty here always has a token (a line
+  // of only '\f' / '\v' used to pass as non-empty and give callers an empty token list).
+  const auto is_ws = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f' || c == '\v'; };
   while (!line.empty() && is_ws(line.front())) line.remove_prefix(1);
   while (!line.empty() && is_ws(line.back())) line.remove_suffix(1);
   return line;

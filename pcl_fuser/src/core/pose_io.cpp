@@ -140,7 +140,9 @@ void for_each_record(const std::string& path, F&& f) {
   const auto lines = io::split_lines(text);
   for (std::size_t ln = 0; ln < lines.size(); ++ln) {
     const std::string_view line = io::strip_comment(lines[ln]);
-    if (!line.empty()) f(ln + 1, io::split_ws(line));
+    if (line.empty()) continue;
+    const auto tokens = io::split_ws(line);
+    if (!tokens.empty()) f(ln + 1, tokens);
   }
 }
 
