@@ -66,7 +66,10 @@ TEST_P(ClassicalReal, BeatsIdentityWithHighRecall) {
   std::printf("[classical-full] %-28s RR %.1f%% (identity %.1f%%)  median RE %.3f deg  TE %.4f m  #pairs %zu  %.1fs\n",
               c.name, s.rr, id.rr, s.median_re, s.median_te, r.num_pair_registrations, r.seconds);
   for (const auto& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
-  EXPECT_GT(s.rr, id.rr);
+  // Beats the identity baseline: higher RR, or (where identity already scores 100%, a short
+  // camera clip) the same RR with a lower median rotation error.
+  EXPECT_GE(s.rr, id.rr);
+  EXPECT_TRUE(s.rr > id.rr || s.median_re < id.median_re) << s.median_re << " vs " << id.median_re;
   EXPECT_GE(s.rr, c.min_rr);
   EXPECT_LT(s.median_re, c.max_med_re);
   EXPECT_TRUE(r.poses[0].isApprox(Pose::Identity(), 1e-12));

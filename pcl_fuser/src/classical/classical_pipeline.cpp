@@ -46,6 +46,23 @@ SyncOptions sync_options(int reference, const std::string& loss, double voxel) {
   return so;
 }
 
+/// Synchronisation weights: score^2 x inverse residual variance relative to the median edge
+/// (scale-free). A wrong alignment that matches the dominant planes but not the clutter has a
+/// similar overlap score but a clearly larger point-to-plane RMSE.
+void set_edge_weights(std::vector<RelativePose>& rel, const std::vector<std::size_t>& rel_pair,
+                      const std::vector<PairResult>& pairs) {
+  if (rel.empty()) return;
+  std::vector<double> r;
+  for (std::size_t k : rel_pair) r.push_back(pairs[k].rmse);
+  std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
+  const double med = std::max(r[r.size() / 2], 1e-12);
+  for (std::size_t e = 0; e < rel.size(); ++e) {
+    const PairResult& p = pairs[rel_pair[e]];
+    const double q = med / std::max(p.rmse, 0.2 * med);
+    rel[e].weight = p.score * p.score * q * q;
+  }
+}
+
 /// Fills edges (usable pairs, information at the final poses), per-scan fitness and seconds.
 void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std::vector<PairResult>& pairs,
             const std::vector<bool>& usable, const std::vector<bool>& accepted, double voxel, int threads) {
@@ -151,9 +168,10 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   for (std::size_t k = 0; k < graph.pairs.size(); ++k) {
     if (!graph.usable[k]) continue;
     const auto& p = graph.pairs[k];
-    rel.push_back({p.i, p.j, p.T_ij, p.score * p.score});
+    rel.push_back({p.i, p.j, p.T_ij, 0.0});
     rel_pair.push_back(k);
   }
+  set_edge_weights(rel, rel_pair, graph.pairs);
   if (opt.progress) opt.progress("synchronize", 0.0);
   const SyncResult sync = synchronize(n, rel, sync_options(opt.reference, opt.robust_loss, voxel));
   out.poses = sync.poses;
@@ -265,9 +283,10 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   std::vector<std::size_t> rel_pair;
   for (std::size_t k = 0; k < results.size(); ++k)
     if (usable[k]) {
-      rel.push_back({results[k].i, results[k].j, results[k].T_ij, results[k].score * results[k].score});
+      rel.push_back({results[k].i, results[k].j, results[k].T_ij, 0.0});
       rel_pair.push_back(k);
     }
+  set_edge_weights(rel, rel_pair, results);
   // Synchronise component by component; components not reached from the reference are placed
   // by their initial layout (chordal alignment), isolated scans keep their initial pose.
   const PoseList init_fixed = se3::gauge_fix(initial, static_cast<std::size_t>(opt.reference));

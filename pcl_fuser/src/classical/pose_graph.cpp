@@ -126,8 +126,19 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
       // Components over verified edges; bridge them with the next most similar untried pairs.
       std::vector<int> parent(n);
       std::iota(parent.begin(), parent.end(), 0);
+      // Verified = good overlap and a residual not far above the typical one (a plane-only
+      // misalignment of a cluttered scene has a similar overlap but a larger RMSE).
+      std::vector<double> rm;
       for (const auto& p : g.pairs)
-        if (p.valid && p.score >= opt.good_score) parent[find_root(parent, p.i)] = find_root(parent, p.j);
+        if (p.valid && p.score >= opt.good_score) rm.push_back(p.rmse);
+      double med = 0.0;
+      if (!rm.empty()) {
+        std::nth_element(rm.begin(), rm.begin() + rm.size() / 2, rm.end());
+        med = rm[rm.size() / 2];
+      }
+      for (const auto& p : g.pairs)
+        if (p.valid && p.score >= opt.good_score && p.rmse <= 1.5 * med)
+          parent[find_root(parent, p.i)] = find_root(parent, p.j);
       std::vector<int> comp(n);
       std::set<int> roots;
       for (int v = 0; v < n; ++v) roots.insert(comp[v] = find_root(parent, v));
