@@ -4,10 +4,9 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 
 #include "pcl_fuser/core/error.hpp"
+#include "pcl_fuser/core/io_util.hpp"
 
 namespace pcl_fuser {
 namespace {
@@ -83,14 +82,7 @@ void write_png(const std::string& path, int width, int height, const std::vector
   put_chunk(png, "IHDR", ihdr);
   put_chunk(png, "IDAT", zlib_stored(raw));
   put_chunk(png, "IEND", {});
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary);
-    if (!f) throw FileError(path, "cannot open for writing");
-    f.write(reinterpret_cast<const char*>(png.data()), png.size());
-    if (!f) throw FileError(path, "write failed");
-  }
-  std::filesystem::rename(tmp, path);
+  io::write_file_atomic(path, std::string(png.begin(), png.end()));
 }
 
 void render_png(const std::string& path, const std::vector<Cloud>& scans, const PoseList& poses,
