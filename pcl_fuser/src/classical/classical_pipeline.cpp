@@ -132,6 +132,28 @@ void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std:
 
 }  // namespace
 
+namespace {
+
+/// Final joint point-to-plane refinement over the accepted pairs, then the gauge fix.
+void joint_refine(const std::vector<ScanFeatures>& feats, const std::vector<std::pair<int, int>>& pairs,
+                  double voxel, int iterations, int reference, int threads, const ProgressCallback& progress,
+                  PoseList& poses) {
+  if (iterations > 0 && !pairs.empty()) {
+    if (progress) progress("icp", 0.0);
+    MultiviewIcpOptions mo;
+    mo.iterations = iterations;
+    mo.max_distance_start = 3.0 * voxel;
+    mo.max_distance_end = 1.5 * voxel;
+    mo.reference = reference;
+    mo.threads = threads;
+    multiview_icp(feats, poses, pairs, mo);
+    if (progress) progress("icp", 1.0);
+  }
+  poses = se3::gauge_fix(poses, static_cast<std::size_t>(reference));
+}
+
+}  // namespace
+
 AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalOptions& opt) {
   const auto t0 = Clock::now();
   validate_common(scans, opt.reference, opt.voxel);
@@ -185,18 +207,8 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
       mv_pairs.emplace_back(rel[e].i, rel[e].j);
     }
   if (opt.progress) opt.progress("synchronize", 1.0);
-  if (opt.multiview_icp_iterations > 0 && !mv_pairs.empty()) {
-    if (opt.progress) opt.progress("icp", 0.0);
-    MultiviewIcpOptions mo;
-    mo.iterations = opt.multiview_icp_iterations;
-    mo.max_distance_start = 3.0 * voxel;
-    mo.max_distance_end = 1.5 * voxel;
-    mo.reference = opt.reference;
-    mo.threads = opt.threads;
-    multiview_icp(feats, out.poses, mv_pairs, mo);
-    if (opt.progress) opt.progress("icp", 1.0);
-  }
-  out.poses = se3::gauge_fix(out.poses, static_cast<std::size_t>(opt.reference));
+  joint_refine(feats, mv_pairs, voxel, opt.multiview_icp_iterations, opt.reference, opt.threads, opt.progress,
+               out.poses);
   finish(out, feats, graph.pairs, graph.usable, accepted, voxel, opt.threads);
   out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   return out;
@@ -346,18 +358,8 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   std::vector<std::pair<int, int>> mv_pairs;
   for (std::size_t k = 0; k < results.size(); ++k)
     if (accepted[k]) mv_pairs.emplace_back(results[k].i, results[k].j);
-  if (opt.multiview_icp_iterations > 0 && !mv_pairs.empty()) {
-    if (opt.progress) opt.progress("icp", 0.0);
-    MultiviewIcpOptions mo;
-    mo.iterations = opt.multiview_icp_iterations;
-    mo.max_distance_start = 3.0 * voxel;
-    mo.max_distance_end = 1.5 * voxel;
-    mo.reference = opt.reference;
-    mo.threads = opt.threads;
-    multiview_icp(feats, out.poses, mv_pairs, mo);
-    if (opt.progress) opt.progress("icp", 1.0);
-  }
-  out.poses = se3::gauge_fix(out.poses, static_cast<std::size_t>(opt.reference));
+  joint_refine(feats, mv_pairs, voxel, opt.multiview_icp_iterations, opt.reference, opt.threads, opt.progress,
+               out.poses);
   finish(out, feats, results, usable, accepted, voxel, opt.threads);
   out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   return out;
