@@ -1,9 +1,12 @@
 // fuser+icp's geometric half: refine an approximate layout on the pairs it says overlap.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <random>
 
 #include "pcl_fuser/classical/layout_refinement.hpp"
+#include "pcl_fuser/classical/pairwise.hpp"
+#include "pcl_fuser/classical/preprocess.hpp"
 #include "pcl_fuser/core/pair_selection.hpp"
 #include "pcl_fuser/core/scan_io.hpp"
 #include "pcl_fuser/core/se3.hpp"
@@ -88,8 +91,6 @@ TEST(PairSelection, LayoutOverlapSeesOverlapOnlyWhenPlacedTogether) {
 }
 
 TEST(LayoutRefinement, RecoversGroundTruthFromFuserLikeErrors) {
-  GTEST_SKIP() << "known bug (issue 11, open): point-to-plane ICP in refine_with_pairs slides pair 1-2 of "
-                  "this sample by 0.32 m even from the exact GT with the default 10-voxel first stage";
   const auto& s = sample();
   const PoseList init = perturb(s.gt, 10.0, 0.3, 7);
   classical::LayoutRefineOptions o;
@@ -107,8 +108,6 @@ TEST(LayoutRefinement, RecoversGroundTruthFromFuserLikeErrors) {
 }
 
 TEST(LayoutRefinement, WildlyWrongScanIsReportedAndOthersUnaffected) {
-  GTEST_SKIP() << "known bug (issue 11, open): point-to-plane ICP in refine_with_pairs slides pair 1-2 of "
-                  "this sample by 0.32 m even from the exact GT with the default 10-voxel first stage";
   const auto& s = sample();
   PoseList init = perturb(s.gt, 5.0, 0.15, 11);
   const int wrong = 3;
@@ -123,4 +122,40 @@ TEST(LayoutRefinement, WildlyWrongScanIsReportedAndOthersUnaffected) {
   for (int i = 0; i < static_cast<int>(s.seq.size()); ++i)
     if (i != wrong) others.push_back(i);
   expect_close_to_gt(r.poses, s.gt, others, 1.5, 0.05);
+}
+
+TEST(LayoutRefinement, RecoversRealRgbdFramesFromFuserLikeErrors) {
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/3dmatch_toolbox_rgbd_clip10";
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  const ScanSequence seq = load_scan_folder(dir);
+  const PoseList gt = load_ground_truth(dir, seq.names);
+  const AlignResult r = classical::refine_layout(seq.clouds, perturb(gt, 10.0, 0.3, 3), {});
+  std::vector<int> all(seq.size());
+  for (int i = 0; i < static_cast<int>(seq.size()); ++i) all[i] = i;
+  expect_close_to_gt(r.poses, gt, all, 1.5, 0.05);
+}
+
+// A pair that sees one plane observes no sliding along it: ICP from a shifted start must not
+// move along the plane (it used to drift there on any stray correspondence), only across it.
+TEST(PointToPlaneIcp, KeepsUnobservedDirectionsAtTheInitialPose) {
+  // Two independent samplings of the same noisy plane patch: nothing ties them along the plane.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  Cloud a, b;
+  for (int k = 0; k < 4000; ++k) a.emplace_back(u(rng), u(rng), 0.002f * u(rng));
+  for (int k = 0; k < 4000; ++k) b.emplace_back(u(rng), u(rng), 0.002f * u(rng));
+  classical::PreprocessOptions pre;
+  pre.voxel = 0.04;
+  pre.compute_features = false;
+  const auto f = classical::preprocess_scans({a, b}, pre);
+  Pose init = Pose::Identity();
+  init.block<3, 1>(0, 3) = Eigen::Vector3d(0.10, -0.05, 0.06);  // slide in x, y; lift in z
+  classical::IcpOptions io;
+  io.stages = {{0.2, 1}, {0.06, 1}};
+  io.iterations_per_stage = 30;
+  const classical::IcpResult r = classical::icp_point_to_plane(f[0], f[1], init, io);
+  ASSERT_TRUE(r.valid);
+  EXPECT_NEAR(r.T(0, 3), 0.10, 1e-3);
+  EXPECT_NEAR(r.T(1, 3), -0.05, 1e-3);
+  EXPECT_NEAR(r.T(2, 3), 0.0, 3e-3);
 }

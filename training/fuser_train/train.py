@@ -3,8 +3,8 @@
   PYTHONPATH=training python3 -m fuser_train.train --config small --run training/runs/r1 \
       --minutes 60 [--device cuda] [--resume] [--init-from-pi3 model.safetensors]
 
-AdamW with linear warm-up then linear decay (over --steps or the --minutes budget, whichever
-ends first), gradient clipping, one sequence length per step in [min_scans, max_scans], several
+AdamW with linear warm-up then linear decay over --steps (with --anneal-in-budget also by the end of
+the --minutes budget, whichever ends first), gradient clipping, one sequence length per step in [min_scans, max_scans], several
 sequences per step. Writes DIR/ckpt.pt (model + optimiser + RNG state) every --ckpt-minutes,
 DIR/log.jsonl (losses, validation RR) and a progress line."""
 import argparse
@@ -44,6 +44,9 @@ def build_parser():
     ap.add_argument("--lr", type=float, default=5e-4)
     ap.add_argument("--min-lr", type=float, default=1e-6)
     ap.add_argument("--weight-decay", type=float, default=0.05)
+    ap.add_argument("--anneal-in-budget", action="store_true",
+                    help="also decay the lr to --min-lr by the end of --minutes (default: by --steps only, "
+                         "so a run spread over sessions keeps its schedule)")
     ap.add_argument("--warmup", type=int, default=300, help="linear warm-up steps")
     ap.add_argument("--clip", type=float, default=1.0, help="gradient-norm clip (0 = off)")
     ap.add_argument("--batch", type=int, default=4, help="sequences per step")
@@ -164,7 +167,9 @@ def train(args, generator=None, log=print):
         batch, tg = next(batches)
         t_data = time.time() - t0
         batch, tg = batch.to(dev), tg.to(dev)
-        progress = max(step / args.steps, (elapsed_before + time.time() - t_start) / max(budget + elapsed_before, 1e-9))
+        progress = step / args.steps
+        if args.anneal_in_budget:  # decay to min_lr by the end of this invocation (a last session)
+            progress = max(progress, (elapsed_before + time.time() - t_start) / max(budget + elapsed_before, 1e-9))
         lr = lr_at(step, progress, args)
         for g in opt.param_groups:
             g["lr"] = lr

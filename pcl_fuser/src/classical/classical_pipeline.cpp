@@ -136,13 +136,13 @@ namespace {
 
 /// Final joint point-to-plane refinement over the accepted pairs, then the gauge fix.
 void joint_refine(const std::vector<ScanFeatures>& feats, const std::vector<std::pair<int, int>>& pairs,
-                  double voxel, int iterations, int reference, int threads, const ProgressCallback& progress,
+                  double voxel, double start_voxels, int iterations, int reference, int threads, const ProgressCallback& progress,
                   PoseList& poses) {
   if (iterations > 0 && !pairs.empty()) {
     if (progress) progress("icp", 0.0);
     MultiviewIcpOptions mo;
     mo.iterations = iterations;
-    mo.max_distance_start = 3.0 * voxel;
+    mo.max_distance_start = start_voxels * voxel;
     mo.max_distance_end = 1.5 * voxel;
     mo.reference = reference;
     mo.threads = threads;
@@ -207,7 +207,7 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
       mv_pairs.emplace_back(rel[e].i, rel[e].j);
     }
   if (opt.progress) opt.progress("synchronize", 1.0);
-  joint_refine(feats, mv_pairs, voxel, opt.multiview_icp_iterations, opt.reference, opt.threads, opt.progress,
+  joint_refine(feats, mv_pairs, voxel, 3.0, opt.multiview_icp_iterations, opt.reference, opt.threads, opt.progress,
                out.poses);
   finish(out, feats, graph.pairs, graph.usable, accepted, voxel, opt.threads);
   out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
@@ -295,7 +295,10 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   std::vector<std::size_t> rel_pair;
   for (std::size_t k = 0; k < results.size(); ++k)
     if (usable[k]) {
-      rel.push_back({results[k].i, results[k].j, results[k].T_ij, 0.0});
+      // ICP from a prior only moves the pose along the directions the pair observes (the
+      // degeneracy-aware step), so the edge is only trusted along those.
+      const Eigen::Matrix3d info = normalized_translation_information(results[k].information.bottomRightCorner<3, 3>());
+      rel.push_back({results[k].i, results[k].j, results[k].T_ij, 0.0, info});
       rel_pair.push_back(k);
     }
   set_edge_weights(rel, rel_pair, results);
@@ -358,7 +361,9 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   std::vector<std::pair<int, int>> mv_pairs;
   for (std::size_t k = 0; k < results.size(); ++k)
     if (accepted[k]) mv_pairs.emplace_back(results[k].i, results[k].j);
-  joint_refine(feats, mv_pairs, voxel, opt.multiview_icp_iterations, opt.reference, opt.threads, opt.progress,
+  // Pairwise ICP from a prior leaves weakly observed directions at the prior, so the joint stage
+  // starts wider than after RANSAC + ICP.
+  joint_refine(feats, mv_pairs, voxel, 3.0, opt.multiview_icp_iterations, opt.reference, opt.threads, opt.progress,
                out.poses);
   finish(out, feats, results, usable, accepted, voxel, opt.threads);
   out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();

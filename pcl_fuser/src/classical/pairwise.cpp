@@ -2,6 +2,7 @@
 #include "pcl_fuser/classical/pairwise.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <chrono>
@@ -164,8 +165,9 @@ struct Accum {
 };
 
 /// One linearisation of point-to-plane ICP at T; weights: Cauchy with scale c (0 = unweighted).
+/// normal_cos > 0 drops pairs whose normals disagree by more than acos(normal_cos).
 Accum linearise(const ScanFeatures& target, const ScanFeatures& source, const Pose& T, double max_d,
-                int stride, double c) {
+                int stride, double c, double normal_cos = 0.0) {
   Accum acc;
   const auto& tgt = *target.points;
   const auto& src = *source.points;
@@ -183,6 +185,9 @@ Accum linearise(const ScanFeatures& target, const ScanFeatures& source, const Po
     if (target.tree->nearestKSearch(q, 1, idx, d2) != 1 || d2[0] > max_d2) continue;
     const auto& m = tgt[idx[0]];
     const Eigen::Vector3d n = m.getNormalVector3fMap().cast<double>();
+    if (normal_cos > 0 &&
+        std::abs(n.dot(R * src[k].getNormalVector3fMap().cast<double>())) < normal_cos)
+      continue;
     const double r = n.dot(x - m.getVector3fMap().cast<double>());
     Vector6d J;
     J.head<3>() = x.cross(n);
@@ -196,6 +201,21 @@ Accum linearise(const ScanFeatures& target, const ScanFeatures& source, const Po
   return acc;
 }
 
+/// Gauss-Newton step restricted to the well-observed directions of H (eigen-decomposition,
+/// components with eigenvalue < ratio x max are zeroed) instead of letting noise slide the pose
+/// along an unobserved direction.
+Vector6d degeneracy_aware_step(const Matrix6d& H, const Vector6d& g, double ratio) {
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> es(H);
+  const Vector6d lam = es.eigenvalues();
+  const double lmax = lam.maxCoeff();
+  if (!(lmax > 0)) return Vector6d::Zero();
+  const Vector6d b = es.eigenvectors().transpose() * (-g);
+  Vector6d y = Vector6d::Zero();
+  for (int k = 0; k < 6; ++k)
+    if (lam[k] > std::max(ratio, 1e-12) * lmax) y[k] = b[k] / lam[k];
+  return es.eigenvectors() * y;
+}
+
 }  // namespace
 
 IcpResult icp_point_to_plane(const ScanFeatures& target, const ScanFeatures& source, const Pose& init,
@@ -205,10 +225,9 @@ IcpResult icp_point_to_plane(const ScanFeatures& target, const ScanFeatures& sou
   if (!init.allFinite()) return res;
   for (const auto& [max_d, stride] : opt.stages) {
     for (int it = 0; it < opt.iterations_per_stage; ++it) {
-      const Accum acc = linearise(target, source, res.T, max_d, stride, max_d / 3.0);
+      const Accum acc = linearise(target, source, res.T, max_d, stride, max_d / 3.0, opt.normal_cos);
       if (acc.count < 6) break;
-      const Matrix6d H = acc.H + 1e-9 * Matrix6d::Identity();
-      const Vector6d delta = H.ldlt().solve(-acc.g);
+      const Vector6d delta = degeneracy_aware_step(acc.H, acc.g, opt.degeneracy_ratio);
       if (!delta.allFinite()) break;
       res.T = se3::exp(delta) * res.T;
       if (delta.norm() < opt.convergence) break;

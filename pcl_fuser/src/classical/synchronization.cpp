@@ -94,7 +94,16 @@ std::pair<double, double> edge_residual(const RelativePose& e, const Pose& Ti, c
   const double rot = se3::rotation_error_deg(Eigen::Matrix3d::Identity(), E);
   const Eigen::Vector3d dt =
       Tj.topRightCorner<3, 1>() - Ti.topRightCorner<3, 1>() - Ri * e.T_ij.topRightCorner<3, 1>();
-  return {rot, dt.norm()};
+  return {rot, std::sqrt(std::max(0.0, dt.dot(Ri * e.translation_information * Ri.transpose() * dt)))};
+}
+
+Eigen::Matrix3d normalized_translation_information(const Eigen::Matrix3d& H_tt, double min_eig) {
+  const Eigen::Matrix3d S = 0.5 * (H_tt + H_tt.transpose());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(S);
+  const double lmax = es.eigenvalues().maxCoeff();
+  if (!S.allFinite() || !(lmax > 0)) return Eigen::Matrix3d::Identity();
+  const Eigen::Vector3d lam = (es.eigenvalues() / lmax).cwiseMax(std::max(min_eig, 1e-9)).cwiseMin(1.0);
+  return es.eigenvectors() * lam.asDiagonal() * es.eigenvectors().transpose();
 }
 
 std::vector<Eigen::Matrix3d> spectral_rotations(int n, const std::vector<RelativePose>& edges,
@@ -226,36 +235,44 @@ std::vector<Eigen::Vector3d> solve_translations(int n, const std::vector<Relativ
   double c = opt.loss == RobustLoss::L2 ? c_final : 20.0 * c_final;
   for (int it = 0; it < std::max(1, opt.max_iterations); ++it) {
     std::vector<Eigen::Triplet<double>> trip;
-    Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(k, 3);
+    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(3 * k);
+    auto add_block = [&](int r, int c, const Eigen::Matrix3d& B) {
+      for (int u = 0; u < 3; ++u)
+        for (int v = 0; v < 3; ++v)
+          if (B(u, v) != 0.0) trip.emplace_back(3 * r + u, 3 * c + v, B(u, v));
+    };
     for (std::size_t e = 0; e < edges.size(); ++e) {
       if (!m[e]) continue;
       const int i = edges[e].i, j = edges[e].j;
       const Eigen::Vector3d d = rotations[i] * edges[e].T_ij.topRightCorner<3, 1>();  // t_j - t_i
-      const double r = (t[j] - t[i] - d).norm();
+      const Eigen::Matrix3d Om = rotations[i] * edges[e].translation_information * rotations[i].transpose();
+      const Eigen::Vector3d res = t[j] - t[i] - d;
+      const double r = std::sqrt(std::max(0.0, res.dot(Om * res)));
       const double w = edges[e].weight * (it == 0 ? 1.0 : robust_weight(opt.loss, r, c));
+      const Eigen::Matrix3d W = w * Om;
       const int a = idx[i], b = idx[j];
-      if (a >= 0) trip.emplace_back(a, a, w);
-      if (b >= 0) trip.emplace_back(b, b, w);
+      if (a >= 0) add_block(a, a, W);
+      if (b >= 0) add_block(b, b, W);
       if (a >= 0 && b >= 0) {
-        trip.emplace_back(a, b, -w);
-        trip.emplace_back(b, a, -w);
+        add_block(a, b, -W);
+        add_block(b, a, -W);
       }
       // fixed (reference) endpoints have t = 0 and drop out of the right-hand side
-      if (a >= 0) rhs.row(a) -= w * d.transpose();
-      if (b >= 0) rhs.row(b) += w * d.transpose();
+      if (a >= 0) rhs.segment<3>(3 * a) -= W * d;
+      if (b >= 0) rhs.segment<3>(3 * b) += W * d;
     }
-    for (int p = 0; p < k; ++p) trip.emplace_back(p, p, 1e-12);
-    Eigen::SparseMatrix<double> H(k, k);
+    for (int p = 0; p < 3 * k; ++p) trip.emplace_back(p, p, 1e-12);
+    Eigen::SparseMatrix<double> H(3 * k, 3 * k);
     H.setFromTriplets(trip.begin(), trip.end());
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(H);
     if (solver.info() != Eigen::Success) break;
-    const Eigen::MatrixXd sol = solver.solve(rhs);
+    const Eigen::VectorXd sol = solver.solve(rhs);
     if (!sol.allFinite()) break;
     double change = 0.0;
     for (int v = 0; v < n; ++v)
       if (idx[v] >= 0) {
-        change = std::max(change, (t[v] - sol.row(idx[v]).transpose()).norm());
-        t[v] = sol.row(idx[v]).transpose();
+        change = std::max(change, (t[v] - sol.segment<3>(3 * idx[v])).norm());
+        t[v] = sol.segment<3>(3 * idx[v]);
       }
     if (opt.loss == RobustLoss::L2) break;
     if (it > 0 && change < 1e-10 && c <= c_final * 1.0000001) break;

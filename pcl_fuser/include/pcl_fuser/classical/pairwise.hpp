@@ -33,6 +33,12 @@ struct IcpOptions {
   std::vector<std::pair<double, int>> stages;
   int iterations_per_stage = 15;
   double convergence = 1e-6;  ///< stop a stage when the update (rad / m) is below
+  /// Correspondences whose normals (source normal rotated into the target) differ by more than
+  /// acos(normal_cos) are dropped: at coarse distances they pair walls with floors.
+  double normal_cos = 0.5;
+  /// Directions of the 6-DoF update whose Hessian eigenvalue is below degeneracy_ratio x the
+  /// largest are left at the initial value (a corridor or a floor does not observe sliding).
+  double degeneracy_ratio = 1e-2;
 };
 
 struct IcpResult {

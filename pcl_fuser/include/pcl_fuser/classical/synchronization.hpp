@@ -23,7 +23,17 @@ struct RelativePose {
   int j = 0;
   Pose T_ij = Pose::Identity();
   double weight = 1.0;
+  /// How well each direction of t_ij (in scan i's frame) is observed, scaled so the largest
+  /// eigenvalue is 1. Identity = isotropic. A pair that only sees a floor and one wall observes
+  /// little along the wall; the translation solve and the outlier test use this metric, so such
+  /// an edge neither pulls scans along that direction nor gets rejected for its error there.
+  Eigen::Matrix3d translation_information = Eigen::Matrix3d::Identity();
 };
+
+/// translation_information from the translation block of a point-to-plane information matrix
+/// (se(3) order [w, v]: the bottom-right 3x3), normalised to a largest eigenvalue of 1 and floored
+/// at min_eig so no direction is left entirely free.
+Eigen::Matrix3d normalized_translation_information(const Eigen::Matrix3d& H_tt, double min_eig = 1e-3);
 
 enum class RobustLoss { L2, Huber, L1, Cauchy };
 /// "l2", "huber", "l1", "cauchy" -> RobustLoss; throws InvalidInput otherwise.
