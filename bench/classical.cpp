@@ -13,6 +13,7 @@
 #include "pcl_fuser/classical/classical_pipeline.hpp"
 #include "pcl_fuser/classical/pairwise.hpp"
 #include "pcl_fuser/classical/preprocess.hpp"
+#include "pcl_fuser/core/cli_args.hpp"
 #include "pcl_fuser/core/error.hpp"
 #include "pcl_fuser/core/pose_io.hpp"
 #include "pcl_fuser/core/scan_io.hpp"
@@ -58,33 +59,33 @@ Score score(const PoseList& pred, const PoseList& gt) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::vector<std::string> graphs{"full", "sparse"}, folders;
+  return cli::run_cli("bench_classical", [&] {
+  cli::ArgParser args("bench_classical", "classical pipeline on data folders: time, #pairs, RR, median errors");
+  args.option("graph", "G", "full, sparse, pruned or all (default: full and sparse)")
+      .option("voxel", "M", "voxel size in metres (default: automatic)")
+      .option("threads", "N", "threads (default: all cores)")
+      .option("seed", "S", "RANSAC seed")
+      .option("neighbors", "K", "sparse-graph neighbours per scan")
+      .flag("pairs", "print every edge with its error against the ground truth")
+      .flag("pairwise", "diagnostics: register every pair on its own, with stage times")
+      .option("out", "PREFIX", "write poses to PREFIX.<set>.<graph>.txt")
+      .option("synthetic", "N", "also run the test suite's furnished room with N scans (repeatable)")
+      .positionals("FOLDER", "data folders (scan_*.ply + poses.txt)", 0);
+  args.parse(argc, argv);
+  std::vector<std::string> graphs{"full", "sparse"}, folders = args.positional();
+  if (args.has("graph")) {
+    const std::string g = args.get("graph");
+    graphs = g == "all" ? std::vector<std::string>{"full", "pruned", "sparse"} : std::vector<std::string>{g};
+  }
   classical::ClassicalOptions opt;
-  bool show_pairs = false, pairwise_only = false;
-  std::string out;
-  for (int a = 1; a < argc; ++a) {
-    const std::string s = argv[a];
-    auto next = [&]() -> std::string {
-      if (a + 1 >= argc) throw InvalidInput(s + " needs a value");
-      return argv[++a];
-    };
-    if (s == "--graph") {
-      const std::string g = next();
-      graphs = g == "all" ? std::vector<std::string>{"full", "pruned", "sparse"} : std::vector<std::string>{g};
-    } else if (s == "--voxel") opt.voxel = std::stod(next());
-    else if (s == "--threads") opt.threads = std::stoi(next());
-    else if (s == "--seed") opt.seed = std::stoull(next());
-    else if (s == "--neighbors") opt.sparse_neighbors = std::stoi(next());
-    else if (s == "--pairs") show_pairs = true;
-    else if (s == "--pairwise") pairwise_only = true;
-    else if (s == "--out") out = next();
-    else if (s == "--synthetic") folders.push_back("synthetic:" + next());
-    else folders.push_back(s);
-  }
-  if (folders.empty()) {
-    std::cerr << "usage: bench_classical [--graph full|sparse|pruned|all] [--voxel V] [--threads N] FOLDER...\n";
-    return 2;
-  }
+  opt.voxel = args.get_double_or("voxel", opt.voxel);
+  opt.threads = static_cast<int>(args.get_int_or("threads", opt.threads));
+  opt.seed = static_cast<std::uint64_t>(args.get_int_or("seed", static_cast<long long>(opt.seed)));
+  opt.sparse_neighbors = static_cast<int>(args.get_int_or("neighbors", opt.sparse_neighbors));
+  const bool show_pairs = args.has("pairs"), pairwise_only = args.has("pairwise");
+  const std::string out = args.get_or("out", "");
+  for (const auto& n : args.get_all("synthetic")) folders.push_back("synthetic:" + n);
+  if (folders.empty()) throw InvalidInput("no data folders given (see --help)");
   std::printf("%-32s %-7s %8s %7s %6s %8s %8s %8s %7s\n", "set", "graph", "voxel", "sec", "#pair", "RR", "medRE", "medTE",
               "RR_id");
   for (const auto& dir : folders) {
@@ -167,4 +168,5 @@ int main(int argc, char** argv) {
     }
   }
   return 0;
+  });
 }
