@@ -59,7 +59,7 @@ pcl::CorrespondencesPtr correspondences(const ScanFeatures& target, const ScanFe
   PointN q;
   for (std::size_t k = 0; k < source.points->size(); ++k) {
     q.getVector3fMap() = R * (*source.points)[k].getVector3fMap() + t;
-    if (target.tree->nearestKSearch(q, 1, nn, d2) == 1 && d2[0] <= max_d2)
+    if (target.tree->nearestKSearch(q.data, 1, nn, d2) == 1 && d2[0] <= max_d2)
       corrs->emplace_back(static_cast<int>(k), nn[0], d2[0]);
   }
   return corrs;

@@ -123,7 +123,7 @@ void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std:
       for (std::size_t k = 0; k < pts.size(); ++k) {
         if (hit[k]) continue;
         q.getVector3fMap() = R * pts[k].getVector3fMap() + t;
-        if (feats[u].tree->nearestKSearch(q, 1, nn, d2) == 1 && d2[0] <= float(fd * fd)) hit[k] = true;
+        if (feats[u].tree->nearestKSearch(q.data, 1, nn, d2) == 1 && d2[0] <= float(fd * fd)) hit[k] = true;
       }
     }
     out.fitness[v] = double(std::count(hit.begin(), hit.end(), true)) / double(std::max<std::size_t>(1, pts.size()));
@@ -240,9 +240,11 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   PreprocessOptions pre;
   pre.voxel = voxel;
   pre.threads = opt.threads;
-  pre.compute_features = false;
+  pre.compute_features = opt.global_fallback_score > 0;
   if (opt.progress) opt.progress("preprocess", 0.0);
   const auto feats = preprocess_scans(scans, pre);
+  PairwiseOptions fallback;
+  fallback.voxel = voxel;
 
   // Coarse-to-fine stages: halve the distance (and the source stride) down to 1.5 voxels.
   const double d0 = opt.max_correspondence_distance > 0 ? opt.max_correspondence_distance : 10.0 * voxel;
@@ -282,6 +284,13 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
       p.information = information_matrix(feats[i], feats[j], ir.T, fd);
       p.valid = drot <= opt.max_rotation_change_deg && dt <= max_dt;
       usable[k] = p.valid && p.score >= opt.min_score;
+    }
+    if (opt.global_fallback_score > 0 && (!usable[k] || p.score < opt.global_fallback_score)) {
+      PairResult g = register_pair(feats[i], feats[j], i, j, fallback, pair_seed(opt.seed, i, j));
+      if (g.valid && g.score >= opt.min_score && (!usable[k] || g.score > p.score)) {
+        p = g;
+        usable[k] = true;
+      }
     }
     const std::size_t f = ++finished;
     if (opt.progress) {

@@ -1,9 +1,53 @@
 #include "pcl_fuser/classical/layout_refinement.hpp"
 
+#include <algorithm>
+#include <map>
+#include <sstream>
+
 #include "pcl_fuser/classical/classical_pipeline.hpp"
+#include "pcl_fuser/classical/pairwise.hpp"
+#include "pcl_fuser/classical/pose_graph.hpp"
+#include "pcl_fuser/classical/preprocess.hpp"
+#include "pcl_fuser/classical/synchronization.hpp"
 #include "pcl_fuser/core/pair_selection.hpp"
+#include "pcl_fuser/core/se3.hpp"
 
 namespace pcl_fuser::classical {
+namespace {
+
+std::vector<std::pair<int, int>> overlapping_pairs(const std::vector<std::vector<double>>& overlap,
+                                                   const PairSelectionOptions& po) {
+  std::vector<std::pair<int, int>> pairs;
+  for (const auto& p : select_pairs(overlap, po)) pairs.emplace_back(p.i, p.j);
+  return pairs;
+}
+
+AlignResult refine_on_pairs(const std::vector<Cloud>& scans, const PoseList& layout,
+                            const std::vector<std::pair<int, int>>& pairs, const LayoutRefineOptions& options) {
+  RefineOptions ro;
+  ro.voxel = options.voxel;
+  ro.threads = options.threads;
+  ro.reference = options.reference;
+  if (options.max_correspondence_distance > 0) ro.max_correspondence_distance = options.max_correspondence_distance;
+  if (options.iterations > 0) ro.iterations = options.iterations;
+  ro.global_fallback_score = options.fallback_score;
+  ro.seed = options.seed;
+  ro.progress = options.progress;
+  return refine_with_pairs(scans, layout, pairs, ro);
+}
+
+/// Scans tied to the reference by accepted ICP edges.
+std::vector<bool> verified_scans(const AlignResult& r, int n, int reference) {
+  std::vector<RelativePose> accepted;
+  for (const auto& e : r.edges)
+    if (e.accepted) accepted.push_back({e.i, e.j, e.T_ij, 1.0});
+  const std::vector<int> label = connected_components(n, accepted);
+  std::vector<bool> ok(n, false);
+  for (int v = 0; v < n; ++v) ok[v] = r.registered[v] && label[v] == label[reference];
+  return ok;
+}
+
+}  // namespace
 
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options) {
@@ -12,19 +56,75 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   po.neighbors = options.neighbors;
   po.min_overlap = options.min_overlap;
   po.threads = options.threads;
-  std::vector<std::pair<int, int>> pairs;
-  for (const auto& p : select_pairs(layout_overlap(scans, layout, po), po)) pairs.emplace_back(p.i, p.j);
-
-  RefineOptions ro;
-  ro.voxel = options.voxel;
-  ro.threads = options.threads;
-  ro.reference = options.reference;
-  if (options.max_correspondence_distance > 0) ro.max_correspondence_distance = options.max_correspondence_distance;
-  if (options.iterations > 0) ro.iterations = options.iterations;
-  ro.progress = options.progress;
-  AlignResult r = refine_with_pairs(scans, layout, pairs, ro);
+  const auto overlap = layout_overlap(scans, layout, po);
+  const auto pairs = overlapping_pairs(overlap, po);
+  AlignResult r = refine_on_pairs(scans, layout, pairs, options);
   r.num_pair_registrations = pairs.size();
-  return r;
+  const int n = static_cast<int>(scans.size());
+  const std::vector<bool> ok = verified_scans(r, n, options.reference);
+  if (options.fallback_candidates <= 0 || std::all_of(ok.begin(), ok.end(), [](bool b) { return b; })) return r;
+
+  // Some scans are not tied to the reference by any ICP edge: the layout put them in the wrong
+  // place. Register each against its most likely partners among the tied scans with FPFH +
+  // RANSAC (no prior), move its whole component by the best such edge, and refine again.
+  std::vector<RelativePose> accepted;
+  for (const auto& e : r.edges)
+    if (e.accepted) accepted.push_back({e.i, e.j, e.T_ij, 1.0});
+  const std::vector<int> label = connected_components(n, accepted);
+  std::vector<std::pair<int, int>> candidates;  // (tied target, untied source)
+  for (int u = 0; u < n; ++u) {
+    if (ok[u] || !is_valid_pose(r.poses[u])) continue;
+    std::vector<int> partners;
+    for (int v = 0; v < n; ++v)
+      if (ok[v]) partners.push_back(v);
+    std::stable_sort(partners.begin(), partners.end(), [&](int a, int b) { return overlap[u][a] > overlap[u][b]; });
+    if (static_cast<int>(partners.size()) > options.fallback_candidates) partners.resize(options.fallback_candidates);
+    for (int v : partners) candidates.emplace_back(v, u);
+  }
+  if (candidates.empty()) return r;
+  PreprocessOptions pre;
+  pre.voxel = options.voxel > 0 ? options.voxel : auto_voxel(scans);
+  pre.threads = options.threads;
+  if (options.progress) options.progress("features", 0.0);
+  const auto feats = preprocess_scans(scans, pre);
+  PairwiseOptions pw;
+  pw.voxel = pre.voxel;
+  const auto results = register_pairs(feats, candidates, pw, options.threads, options.seed, options.progress);
+
+  std::map<int, const PairResult*> best;  // untied component label -> best edge into the tied set
+  for (const auto& p : results) {
+    if (!p.valid || p.score < options.fallback_min_score) continue;
+    const PairResult*& b = best[label[p.j]];
+    if (!b || p.score > b->score) b = &p;
+  }
+  r.num_pair_registrations += candidates.size();
+  if (best.empty()) {
+    r.warnings.push_back("fallback FPFH + RANSAC found no edge for the scans the layout misplaced");
+    return r;
+  }
+  PoseList moved = r.poses;
+  std::vector<std::pair<int, int>> pairs2;
+  std::ostringstream placed;
+  for (const auto& [comp, p] : best) {
+    const Pose G = r.poses[p->i] * p->T_ij * se3::inverse(r.poses[p->j]);
+    for (int w = 0; w < n; ++w)
+      if (!ok[w] && label[w] == comp && is_valid_pose(r.poses[w])) {
+        moved[w] = G * r.poses[w];
+        placed << ' ' << w;
+      }
+    pairs2.emplace_back(std::min(p->i, p->j), std::max(p->i, p->j));
+  }
+  const auto more = overlapping_pairs(layout_overlap(scans, moved, po), po);
+  pairs2.insert(pairs2.end(), more.begin(), more.end());
+  std::sort(pairs2.begin(), pairs2.end());
+  pairs2.erase(std::unique(pairs2.begin(), pairs2.end()), pairs2.end());
+  AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options);
+  r2.num_pair_registrations = r.num_pair_registrations + pairs2.size();
+  std::vector<std::string> warnings{"scan(s)" + placed.str() +
+                                    " were misplaced by the layout; re-placed by FPFH + RANSAC and refined"};
+  warnings.insert(warnings.end(), r2.warnings.begin(), r2.warnings.end());
+  r2.warnings = std::move(warnings);
+  return r2;
 }
 
 }  // namespace pcl_fuser::classical

@@ -55,7 +55,7 @@ int multiview_icp(const std::vector<ScanFeatures>& scans, PoseList& poses,
         q.x = float(x.x());
         q.y = float(x.y());
         q.z = float(x.z());
-        if (scans[i].tree->nearestKSearch(q, 1, nn, d2) != 1 || d2[0] > max_d2) continue;
+        if (scans[i].tree->nearestKSearch(q.data, 1, nn, d2) != 1 || d2[0] > max_d2) continue;
         const auto& mpt = tgt[nn[0]];
         const Eigen::Vector3d nl = mpt.getNormalVector3fMap().cast<double>();
         const double r = nl.dot(x - mpt.getVector3fMap().cast<double>());

@@ -39,8 +39,8 @@ std::vector<std::pair<int, int>> match_features(const ScanFeatures& target, cons
   const std::size_t ss = stride_of(fs.size()), st = stride_of(ft.size());
   std::vector<int> idx(1);
   std::vector<float> d2(1);
-  auto nn = [&](const pcl::KdTreeFLANN<Feature>& tree, const Feature& f) {
-    return tree.nearestKSearch(f, 1, idx, d2) == 1 ? idx[0] : -1;
+  auto nn = [&](const KdTree<Feature>& tree, const Feature& f) {
+    return tree.nearestKSearch(f.histogram, 1, idx, d2) == 1 ? idx[0] : -1;
   };
   std::vector<std::pair<int, int>> fwd, bwd;  // (source, target)
   for (std::size_t s = 0; s < fs.size(); s += ss)
@@ -182,7 +182,7 @@ Accum linearise(const ScanFeatures& target, const ScanFeatures& source, const Po
     q.x = float(x.x());
     q.y = float(x.y());
     q.z = float(x.z());
-    if (target.tree->nearestKSearch(q, 1, idx, d2) != 1 || d2[0] > max_d2) continue;
+    if (target.tree->nearestKSearch(q.data, 1, idx, d2) != 1 || d2[0] > max_d2) continue;
     const auto& m = tgt[idx[0]];
     const Eigen::Vector3d n = m.getNormalVector3fMap().cast<double>();
     if (normal_cos > 0 &&
@@ -258,7 +258,7 @@ double overlap_fitness(const ScanFeatures& target, const ScanFeatures& source, c
     q.x = float(x.x());
     q.y = float(x.y());
     q.z = float(x.z());
-    if (target.tree->nearestKSearch(q, 1, idx, d2) != 1 || d2[0] > max_d2) continue;
+    if (target.tree->nearestKSearch(q.data, 1, idx, d2) != 1 || d2[0] > max_d2) continue;
     const Eigen::Vector3d n = R * p.getNormalVector3fMap().cast<double>();
     if (std::abs(n.dot(tgt[idx[0]].getNormalVector3fMap().cast<double>())) >= normal_cos) ++good;
   }

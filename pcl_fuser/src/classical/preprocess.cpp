@@ -185,13 +185,17 @@ ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const Pr
     for (const auto& f : *out.features)
       out.descriptor += Eigen::Map<const Eigen::Matrix<float, 33, 1>>(f.histogram);
     out.descriptor /= std::max(1e-12f, out.descriptor.sum());
-    out.feature_tree = std::make_shared<pcl::KdTreeFLANN<Feature>>();
-    out.feature_tree->setInputCloud(out.features);
+    out.feature_tree = std::make_shared<KdTree<Feature>>(*out.features, 33, [](const Feature& f, float* o) {
+      std::copy(f.histogram, f.histogram + 33, o);
+    });
   }
   out.points->width = static_cast<std::uint32_t>(out.points->size());
   out.points->height = 1;
-  out.tree = std::make_shared<pcl::KdTreeFLANN<PointN>>();
-  out.tree->setInputCloud(out.points);
+  out.tree = std::make_shared<KdTree<PointN>>(*out.points, 3, [](const PointN& p, float* o) {
+    o[0] = p.x;
+    o[1] = p.y;
+    o[2] = p.z;
+  });
   return out;
 }
 

@@ -48,6 +48,11 @@ struct RefineOptions {
   double max_rotation_change_deg = 30.0;     ///< ICP moved the pair more than this: diverged
   double max_translation_change = 0.0;       ///< metres; 0 = 2 x max_correspondence_distance
   int multiview_icp_iterations = 8;
+  /// A pair whose ICP-from-the-prior result scores below this is also registered with FPFH +
+  /// RANSAC + ICP (no prior), and the better-scoring of the two is kept: a badly wrong prior
+  /// costs RANSAC on its pairs only. 0 = off (ICP from the prior only).
+  double global_fallback_score = 0.0;
+  std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
   std::string robust_loss = "cauchy";
   ProgressCallback progress;
 };

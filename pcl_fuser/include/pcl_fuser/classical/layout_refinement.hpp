@@ -1,7 +1,9 @@
 #pragma once
 // The geometric half of fuser+icp: from an approximate layout (FUSER / FUSER-DF poses), pick the
 // pairs whose placed scans overlap (k best partners + a spanning tree, O(N k) pairs) and refine
-// only those with ICP, then synchronise robustly. No RANSAC, no quadratic graph.
+// only those with ICP, then synchronise robustly. No quadratic graph: RANSAC runs only for the
+// scans no ICP edge ties to the reference (the layout misplaced them), against a few partners.
+#include <cstdint>
 #include <vector>
 
 #include "pcl_fuser/core/result.hpp"
@@ -18,11 +20,20 @@ struct LayoutRefineOptions {
   int iterations = 0;                        ///< per ICP stage; 0 = default
   int threads = 0;
   int reference = 0;
+  /// Pairs whose ICP-from-the-layout score is below this also get FPFH + RANSAC (the better
+  /// of the two is kept; see RefineOptions::global_fallback_score); 0 = ICP only.
+  double fallback_score = 0.45;
+  /// Scans left untied to the reference: FPFH + RANSAC against this many tied partners (ranked
+  /// by layout overlap); 0 = off (keep the layout pose and warn).
+  int fallback_candidates = 4;
+  double fallback_min_score = 0.2;           ///< overlap score a fallback edge needs
+  std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
   ProgressCallback progress;
 };
 
-/// Refines `layout` (scan -> world, any gauge). Scans whose candidate edges all fail keep their
-/// layout pose (reported in warnings). result.num_pair_registrations = number of ICP pairs.
+/// Refines `layout` (scan -> world, any gauge). Scans whose candidate edges all fail go through the
+/// fallback; if that fails too they keep their layout pose (reported in warnings).
+/// result.num_pair_registrations = ICP pairs + fallback RANSAC pairs.
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options);
 

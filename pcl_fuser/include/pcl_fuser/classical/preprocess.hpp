@@ -10,6 +10,7 @@
 #include <memory>
 #include <vector>
 
+#include "pcl_fuser/classical/kd_tree.hpp"
 #include "pcl_fuser/core/types.hpp"
 
 namespace pcl_fuser::classical {
@@ -31,8 +32,8 @@ struct PreprocessOptions {
 struct ScanFeatures {
   CloudN::Ptr points;                                   ///< downsampled, unit normals, sensor frame
   FeatureCloud::Ptr features;                           ///< FPFH per point (empty if not computed)
-  std::shared_ptr<pcl::KdTreeFLANN<PointN>> tree;       ///< xyz search over `points`
-  std::shared_ptr<pcl::KdTreeFLANN<Feature>> feature_tree;  ///< FPFH search over `features`
+  std::shared_ptr<KdTree<PointN>> tree;                 ///< xyz search over `points` (query: point.data)
+  std::shared_ptr<KdTree<Feature>> feature_tree;        ///< FPFH search over `features` (query: histogram)
   Eigen::VectorXf descriptor;                           ///< mean FPFH (33), L1-normalised
   std::size_t input_points = 0;                         ///< finite input points
   double voxel = 0.0;

@@ -1,0 +1,56 @@
+#pragma once
+// Exact nearest-neighbour search on a FLANN single kd-tree, one query at a time.
+//
+// pcl::KdTreeFLANN::nearestKSearch goes through flann::NNIndex::knnSearch, which opens an
+// OpenMP parallel region for every call; inside our own parallel loops that costs a futex round
+// trip per query (9 M futex calls, ~40% of fuser+icp's wall time on an 8-scan sequence,
+// measured with strace/perf). findNeighbors() searches the same tree without it.
+#include <flann/flann.hpp>
+#include <algorithm>
+#include <memory>
+#include <vector>
+
+#include <pcl/point_cloud.h>
+
+namespace pcl_fuser::classical {
+
+template <typename PointT>
+class KdTree {
+ public:
+  /// dim floats per point, read by get(point, out).
+  template <typename Getter>
+  KdTree(const pcl::PointCloud<PointT>& cloud, int dim, Getter get) : dim_(dim), data_(cloud.size() * dim) {
+    for (std::size_t k = 0; k < cloud.size(); ++k) get(cloud[k], &data_[k * dim]);
+    if (cloud.empty()) return;
+    index_ = std::make_unique<Index>(flann::Matrix<float>(data_.data(), cloud.size(), dim),
+                                     flann::KDTreeSingleIndexParams(15));
+    index_->buildIndex();
+  }
+
+  /// Same contract as pcl::KdTreeFLANN::nearestKSearch: k nearest, squared distances, ascending.
+  int nearestKSearch(const float* query, int k, std::vector<int>& indices, std::vector<float>& sqr_dists) const {
+    if (!index_ || k <= 0) return 0;
+    flann::KNNSimpleResultSet<float> result(static_cast<std::size_t>(k));
+    index_->findNeighbors(result, query, flann::SearchParams(-1, 0.0f));
+    const int found = static_cast<int>(std::min<std::size_t>(k, size()));
+    std::size_t idx_small[8];
+    std::vector<std::size_t> idx_large(k > 8 ? k : 0);
+    std::size_t* idx = k > 8 ? idx_large.data() : idx_small;
+    sqr_dists.resize(k);
+    result.copy(idx, sqr_dists.data(), static_cast<std::size_t>(k), true);
+    indices.resize(found);
+    sqr_dists.resize(found);
+    for (int q = 0; q < found; ++q) indices[q] = static_cast<int>(idx[q]);
+    return found;
+  }
+
+  std::size_t size() const { return data_.size() / dim_; }
+
+ private:
+  using Index = flann::KDTreeSingleIndex<flann::L2_Simple<float>>;
+  int dim_;
+  std::vector<float> data_;
+  std::unique_ptr<Index> index_;
+};
+
+}  // namespace pcl_fuser::classical
