@@ -113,6 +113,7 @@ TEST(LayoutRefinement, WildlyWrongScanIsReportedAndOthersUnaffected) {
   const int wrong = 3;
   init[wrong].block<3, 1>(0, 3) += Eigen::Vector3d(60, -40, 25);
   classical::LayoutRefineOptions o;
+  o.fallback_candidates = 0;  // no geometric fallback: the scan keeps its layout pose
   const AlignResult r = classical::refine_layout(s.seq.clouds, init, o);
   bool reported = false;
   for (const auto& w : r.warnings)
@@ -122,6 +123,22 @@ TEST(LayoutRefinement, WildlyWrongScanIsReportedAndOthersUnaffected) {
   for (int i = 0; i < static_cast<int>(s.seq.size()); ++i)
     if (i != wrong) others.push_back(i);
   expect_close_to_gt(r.poses, s.gt, others, 1.5, 0.05);
+}
+
+TEST(LayoutRefinement, FallbackRePlacesMisplacedScans) {
+  // Two scans far off (one 120 deg turned, one 70 m away): no ICP edge can tie them, FPFH +
+  // RANSAC against their layout partners does, and they end at ICP precision like the rest.
+  const auto& s = sample();
+  PoseList init = perturb(s.gt, 5.0, 0.15, 5);
+  Vector6d turn;
+  turn << 0, 2.1, 0, 0, 0, 0;
+  init[2] = init[2] * se3::exp(turn);
+  init[6].block<3, 1>(0, 3) += Eigen::Vector3d(50, 40, -30);
+  const AlignResult r = classical::refine_layout(s.seq.clouds, init, {});
+  std::vector<int> all(s.seq.size());
+  for (int i = 0; i < static_cast<int>(s.seq.size()); ++i) all[i] = i;
+  expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
+  EXPECT_LE(r.num_pair_registrations, 4 * s.seq.size() + 2 * 4);
 }
 
 TEST(LayoutRefinement, RecoversRealRgbdFramesFromFuserLikeErrors) {
