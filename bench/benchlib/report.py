@@ -149,7 +149,7 @@ def write_report(out_dir, meta, datasets, runs, scaling):
               "(other jobs share this machine: wall times include their contention; CPU times less so).",
               f"- Commit {meta['git_commit']}; command `{meta['command']}`; total {meta['total_s']:.0f} s.",
               f"- FUSER models: {meta['models']}." + ("" if meta["models_trained"] else
-              f" Accuracy of fuser / fuser-df / fuser+icp is shown as \"{NO_MODEL}\"; their timings are real (same network size)."),
+              f" Runs that use random weights show their accuracy as \"{NO_MODEL}\"; their timings are real (same network size)."),
               f"- Synthetic sequences: fuser_train.synth with benchmark seeds 900000000 + N (training uses seeds < 10^6).",
               "- Metrics: fuser_eval (all pairs i<j, relative poses); cross-checked against fuser_train.metrics: "
               f"{meta['checks_agree']}/{meta['checks_total']} runs agree.", ""]
