@@ -26,6 +26,10 @@ set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 if(PCL_FUSER_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Eigen switches to its own aligned malloc (offset header) under ASan, while Debian's PCL
+  # libraries free Eigen storage with plain free(): every Eigen buffer crossing into PCL is a
+  # "bad-free". glibc and ASan malloc are 16-byte aligned, which is all SSE2 Eigen needs.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)

@@ -1,7 +1,8 @@
 #!/bin/bash
 # Builds the C++ library, tools and GoogleTest suite with AddressSanitizer + UBSan
 # (-DPCL_FUSER_SANITIZE=ON) and runs every C++ ctest (pytest and the downstream install test are
-# excluded: the Python module would need the ASan runtime preloaded into the interpreter).
+# excluded, and readme_snippets, which drives the Python module: it would need the ASan runtime
+# preloaded into the interpreter).
 #
 #   scripts/test_sanitized.sh            # build dir build-asan, all cores
 #   BUILD_DIR=/tmp/asan JOBS=2 scripts/test_sanitized.sh
@@ -24,7 +25,7 @@ built=$(date +%s)
 # LSan (still reachable). UBSan aborts on the first report (-fno-sanitize-recover=undefined).
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
-ctest --test-dir "$BUILD_DIR" -E '^(pytest|downstream_find_package)$' -j"$JOBS" --output-on-failure \
+ctest --test-dir "$BUILD_DIR" -E '^(pytest|readme_snippets|downstream_find_package)$' -j"$JOBS" --output-on-failure \
   --timeout 1800 ${CTEST_ARGS:-}
 end=$(date +%s)
 echo "test_sanitized.sh: build $((built - start)) s, tests $((end - built)) s, total $((end - start)) s"

@@ -159,7 +159,8 @@ TEST(DiffusionSchedule, CoefficientsSumToOneAndMatchThePaperForm) {
 
 TEST(DiffusionSchedule, EndPoints) {
   for (int T : {1, 10, 200}) {
-    const auto& first = DiffusionSchedule(T).step(1);
+    const DiffusionSchedule s(T);  // step() returns a reference into the schedule
+    const auto& first = s.step(1);
     EXPECT_NEAR(first.l0, 1.0, 1e-12);
     EXPECT_NEAR(first.l1, 0.0, 1e-15);
     EXPECT_NEAR(first.beta_tilde, 0.0, 1e-15);
