@@ -36,15 +36,12 @@ AlignResult refine_on_pairs(const std::vector<Cloud>& scans, const PoseList& lay
   return refine_with_pairs(scans, layout, pairs, ro);
 }
 
-/// Scans tied to the reference by accepted ICP edges.
-std::vector<bool> verified_scans(const AlignResult& r, int n, int reference) {
+/// Component label of every scan over the accepted ICP edges.
+std::vector<int> accepted_components(const AlignResult& r, int n) {
   std::vector<RelativePose> accepted;
   for (const auto& e : r.edges)
     if (e.accepted) accepted.push_back({e.i, e.j, e.T_ij, 1.0});
-  const std::vector<int> label = connected_components(n, accepted);
-  std::vector<bool> ok(n, false);
-  for (int v = 0; v < n; ++v) ok[v] = r.registered[v] && label[v] == label[reference];
-  return ok;
+  return connected_components(n, accepted);
 }
 
 }  // namespace
@@ -61,16 +58,15 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   AlignResult r = refine_on_pairs(scans, layout, pairs, options);
   r.num_pair_registrations = pairs.size();
   const int n = static_cast<int>(scans.size());
-  const std::vector<bool> ok = verified_scans(r, n, options.reference);
+  // Tied = registered and connected to the reference by accepted ICP edges.
+  const std::vector<int> label = accepted_components(r, n);
+  std::vector<bool> ok(n);
+  for (int v = 0; v < n; ++v) ok[v] = r.registered[v] && label[v] == label[options.reference];
   if (options.fallback_candidates <= 0 || std::all_of(ok.begin(), ok.end(), [](bool b) { return b; })) return r;
 
   // Some scans are not tied to the reference by any ICP edge: the layout put them in the wrong
   // place. Register each against its most likely partners among the tied scans with FPFH +
   // RANSAC (no prior), move its whole component by the best such edge, and refine again.
-  std::vector<RelativePose> accepted;
-  for (const auto& e : r.edges)
-    if (e.accepted) accepted.push_back({e.i, e.j, e.T_ij, 1.0});
-  const std::vector<int> label = connected_components(n, accepted);
   std::vector<std::pair<int, int>> candidates;  // (tied target, untied source)
   for (int u = 0; u < n; ++u) {
     if (ok[u] || !is_valid_pose(r.poses[u])) continue;

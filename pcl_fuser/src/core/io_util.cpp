@@ -26,6 +26,10 @@ std::string read_file(const std::string& path) {
 }
 
 void write_file_atomic(const std::string& path, const std::string& data) {
+  write_file_atomic(path, [&](std::ostream& out) { out.write(data.data(), static_cast<std::streamsize>(data.size())); });
+}
+
+void write_file_atomic(const std::string& path, const std::function<void(std::ostream&)>& fill) {
   static std::atomic<unsigned> counter{0};
   const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." +
                           std::to_string(counter.fetch_add(1));
@@ -33,7 +37,7 @@ void write_file_atomic(const std::string& path, const std::string& data) {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out)
       throw FileError(path, std::string("cannot open for writing (") + std::strerror(errno) + ")");
-    out.write(data.data(), static_cast<std::streamsize>(data.size()));
+    fill(out);
     out.flush();
     if (!out) {
       out.close();

@@ -6,7 +6,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cerrno>
 #include <cstdio>
 #include <cmath>
@@ -16,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pcl_fuser/core/error.hpp"
+#include "pcl_fuser/core/io_util.hpp"
 
 namespace pcl_fuser::engine {
 
@@ -403,28 +403,14 @@ std::vector<std::uint8_t> SafetensorsWriter::serialize() const {
 }
 
 void SafetensorsWriter::write(const std::string& path) const {
-  // Written to a temporary beside the target, then renamed over it: a failed write (disk full,
+  // Streamed to a temporary beside the target, then renamed over it: a failed write (disk full,
   // target is a folder, ...) never leaves a partial or truncated model file behind.
-  static std::atomic<unsigned> counter{0};
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1));
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw FileError(path, std::string("cannot open for writing (") + std::strerror(errno) + ")");
+  io::write_file_atomic(path, [&](std::ostream& f) {
     const std::string h = header();
     f.write(h.data(), static_cast<std::streamsize>(h.size()));
     for (const Entry& e : entries_)
       f.write(reinterpret_cast<const char*>(e.bytes.data()), static_cast<std::streamsize>(e.bytes.size()));
-    f.close();
-    if (!f) {
-      std::remove(tmp.c_str());
-      throw FileError(path, "write failed (disk full?)");
-    }
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    std::remove(tmp.c_str());
-    throw FileError(path, "cannot replace file (" + why + ")");
-  }
+  });
 }
 
 }  // namespace pcl_fuser::engine

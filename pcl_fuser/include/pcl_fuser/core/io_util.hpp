@@ -1,5 +1,7 @@
 #pragma once
 // Small file and text helpers shared by the core readers/writers and the tools.
+#include <functional>
+#include <ostream>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -12,6 +14,8 @@ std::string read_file(const std::string& path);
 /// Writes data to a temporary file beside path, then renames it over path (readers never see a
 /// half-written file). FileError on any failure; the temporary is removed.
 void write_file_atomic(const std::string& path, const std::string& data);
+/// The same for content streamed by fill (large files that should not be copied into one string).
+void write_file_atomic(const std::string& path, const std::function<void(std::ostream&)>& fill);
 
 /// Lower-case extension including the dot (".ply"), "" if none.
 std::string lower_extension(const std::string& path);
