@@ -17,7 +17,6 @@ option(PCL_FUSER_BUILD_EXAMPLES "Build the examples" ON)
 option(PCL_FUSER_BUILD_BENCH "Build the benchmark binaries" ON)
 option(PCL_FUSER_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(PCL_FUSER_BUILD_FUZZ "Build the libFuzzer harnesses in tests/fuzz (needs clang)" OFF)
-option(PCL_FUSER_NATIVE "Optimise the PCL-free core for the build machine (-march=native; ~2.3x faster FUSER inference in bench_engine, but the engine tests abort with heap corruption when test code and core are compiled for different ISAs: off until fixed)" OFF)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)

@@ -1,5 +1,5 @@
 // FUSER engine benchmark: wall time, FLOPs per stage and peak RSS of Fuser::predict on synthetic
-// depth-frame-like scans, against the FLOP limit = FLOPs / (measured fp32 Eigen GEMM peak).
+// depth-frame-like scans, against the FLOP limit = FLOPs / (measured fp32 GEMM peak of the engine kernel).
 //   bench_engine [--configs small,large] [--scans 10,30,60,100,200] [--large-scans 10]
 //                [--points-min 20000] [--points-max 60000] [--threads 2] [--seed 0]
 // Each case runs in its own forked process so its peak RSS is its own.
@@ -18,6 +18,7 @@
 
 #include "pcl_fuser/core/cli_args.hpp"
 #include "pcl_fuser/engine/fuser.hpp"
+#include "pcl_fuser/engine/gemm.hpp"
 #include "pcl_fuser/engine/parallel.hpp"
 #include "pcl_fuser/engine/random_weights.hpp"
 
@@ -63,15 +64,19 @@ Cloud depth_frame(std::mt19937& rng, int points) {
   return c;
 }
 
-/// fp32 GEMM rate of `threads` concurrent single-threaded Eigen GEMMs (the engine's kernel).
-double gemm_peak_gflops(int threads) {
+/// fp32 GEMM rate of `threads` concurrent single-threaded GEMMs: the engine's kernel (gemm(),
+/// AVX2+FMA where the CPU has it) or, for comparison, Eigen's product as compiled here.
+double gemm_peak_gflops(int threads, bool engine_kernel) {
   const int n = 768, reps = 6;
   double best = 0.0;
   for (int trial = 0; trial < 2; ++trial) {
     const double t0 = now();
     parallel_tasks(threads, threads, [&](std::int64_t) {
       MatrixRM a = MatrixRM::Random(n, n), b = MatrixRM::Random(n, n), c(n, n);
-      for (int r = 0; r < reps; ++r) c.noalias() = a * b.transpose();
+      for (int r = 0; r < reps; ++r) {
+        if (engine_kernel) matmul_bt(a, b, c);
+        else c.noalias() = a * b.transpose();
+      }
       if (c(0, 0) == 12345.0f) std::cerr << "";  // keep the result alive
     });
     const double dt = now() - t0;
@@ -166,20 +171,14 @@ int main(int argc, char** argv) {
     int pipefd[2];
     if (pipe(pipefd) != 0) throw std::runtime_error("pipe failed");
     in_child([&] {
-      const double p = gemm_peak_gflops(threads);
-      if (write(pipefd[1], &p, sizeof p) != sizeof p) _exit(1);
+      const double p[2] = {gemm_peak_gflops(threads, true), gemm_peak_gflops(threads, false)};
+      if (write(pipefd[1], p, sizeof p) != sizeof p) _exit(1);
     });
-    double peak = 0.0;
-    if (read(pipefd[0], &peak, sizeof peak) != sizeof peak) throw std::runtime_error("no GEMM peak");
-    std::printf("threads %d, measured fp32 Eigen GEMM peak %.1f GFLOP/s (%s)\n", threads, peak,
-#ifdef __AVX512F__
-                "AVX-512"
-#elif defined(__AVX2__)
-                "AVX2"
-#else
-                "SSE2, no -march=native"
-#endif
-    );
+    double peaks[2] = {0.0, 0.0};
+    if (read(pipefd[0], peaks, sizeof peaks) != sizeof peaks) throw std::runtime_error("no GEMM peak");
+    const double peak = peaks[0];
+    std::printf("threads %d, measured fp32 GEMM peak %.1f GFLOP/s (engine kernel %s; Eigen as compiled: %.1f)\n",
+                threads, peak, gemm_kernel_name(), peaks[1]);
     std::stringstream cs(args.get("configs"));
     std::string config;
     int failures = 0;

@@ -14,12 +14,6 @@ target_include_directories(pcl_fuser_core PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(pcl_fuser_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 target_compile_options(pcl_fuser_core PRIVATE -Wall -Wextra)
-if(PCL_FUSER_NATIVE)
-  # Only the PCL-free core (the engine's GEMMs) gets the machine's vector units. Eigen's maximum
-  # alignment stays at the SSE value everywhere, so objects passed between this code, PCL's
-  # prebuilt libraries and user code agree on layout (mixed alignment is a classic PCL crash).
-  target_compile_options(pcl_fuser_core PRIVATE -march=native)
-endif()
 target_compile_definitions(pcl_fuser_core PUBLIC EIGEN_MAX_ALIGN_BYTES=16)
 # The FUSER engine is compute-bound: -O3 for its sources whatever the build type.
 file(GLOB PCL_FUSER_ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/engine/*.cpp)

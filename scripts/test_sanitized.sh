@@ -17,7 +17,7 @@ start=$(date +%s)
 
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPCL_FUSER_SANITIZE=ON \
   -DPCL_FUSER_BUILD_PYTHON=OFF -DPCL_FUSER_BUILD_EXAMPLES=OFF -DPCL_FUSER_BUILD_BENCH=OFF \
-  -DPCL_FUSER_NATIVE=OFF > "$BUILD_DIR.configure.log"
+  > "$BUILD_DIR.configure.log"
 cmake --build "$BUILD_DIR" -j"$JOBS"
 built=$(date +%s)
 

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include "pcl_fuser/engine/gemm.hpp"
 #include "pcl_fuser/engine/parallel.hpp"
 
 namespace pcl_fuser::engine {
@@ -32,7 +33,7 @@ void attend(const MatrixRM& qkv, int dim, int hd, const Task& t, MatrixRM& out) 
     const StridedMap K(kb + dim + t.head * hd, nk, hd, Eigen::OuterStride<>(stride));
     const StridedMap V(kb + 2 * dim + t.head * hd, nk, hd, Eigen::OuterStride<>(stride));
     S.resize(t.q_size, nk);
-    S.noalias() = Q * K.transpose();
+    matmul_bt(Q, K, S);
     S *= scale;
     for (Eigen::Index r = 0; r < S.rows(); ++r) {
       const float m_new = std::max(row_max[r], S.row(r).maxCoeff());
@@ -42,7 +43,7 @@ void attend(const MatrixRM& qkv, int dim, int hd, const Task& t, MatrixRM& out) 
       acc.row(r) *= correction;
       row_max[r] = m_new;
     }
-    acc.noalias() += S * V;
+    matmul(S, V, acc, true);
   }
   StridedMapMut O(out.data() + t.q_begin * dim + t.head * hd, t.q_size, hd, Eigen::OuterStride<>(dim));
   for (Eigen::Index r = 0; r < acc.rows(); ++r) O.row(r) = acc.row(r) / row_sum[r];

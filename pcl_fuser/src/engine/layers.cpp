@@ -3,11 +3,13 @@
 #include <cmath>
 #include <unsupported/Eigen/SpecialFunctions>
 
+#include "pcl_fuser/engine/gemm.hpp"
+
 namespace pcl_fuser::engine {
 
 void Linear::forward(const Eigen::Ref<const MatrixRM>& x, MatrixRM& y) const {
   y.resize(x.rows(), weight.rows());
-  y.noalias() = x * weight.transpose();
+  matmul_bt(x, weight, y);
   y.rowwise() += bias.transpose();
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "pcl_fuser/engine/gemm.hpp"
 #include "pcl_fuser/engine/parallel.hpp"
 #include "pcl_fuser/engine/voxelizer.hpp"
 
@@ -71,14 +72,14 @@ void SparseConv::forward(const MatrixRM& in, const KernelMap& map, MatrixRM& out
       if (b == e) continue;
       const auto Wk = weight.middleRows(static_cast<Eigen::Index>(k) * ci, ci);
       if (k == 13 && map.centre_is_identity) {  // every output reads its own input row
-        acc.noalias() += in.middleRows(o0, rows) * Wk;
+        matmul(in.middleRows(o0, rows), Wk, acc, true);
         continue;
       }
       const int m = e - b;
       gathered.resize(m, ci);
       for (int j = 0; j < m; ++j) gathered.row(j) = in.row(map.in[k][b + j]);
       product.resize(m, co);
-      product.noalias() = gathered * Wk;
+      matmul(gathered, Wk, product);
       for (int j = 0; j < m; ++j) acc.row(map.out[k][b + j] - o0) += product.row(j);
     }
     acc.rowwise() += bias.transpose();

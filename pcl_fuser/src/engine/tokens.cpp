@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "pcl_fuser/engine/gemm.hpp"
+
 namespace pcl_fuser::engine {
 
 MatrixRM TokenEmbedding::forward(const MatrixRM& features) const {
@@ -10,7 +12,7 @@ MatrixRM TokenEmbedding::forward(const MatrixRM& features) const {
   tokens.topRows(R) = registers;
   if (P > 0) {
     auto sp = tokens.bottomRows(P);
-    sp.noalias() = features * proj.weight.transpose();
+    matmul_bt(features, proj.weight, sp);
     sp.rowwise() += proj.bias.transpose();
   }
   return tokens;

@@ -1,5 +1,6 @@
 #include "pcl_fuser/engine/transformer_block.hpp"
 
+#include "pcl_fuser/engine/gemm.hpp"
 #include "pcl_fuser/engine/parallel.hpp"
 
 namespace pcl_fuser::engine {
@@ -16,7 +17,7 @@ void TransformerBlock::forward(MatrixRM& x, const MatrixRM* pe,
     if (pe) y += pe->middleRows(r0, n);
     norm1.forward(y, y);
     auto rows = qkv_out.middleRows(r0, n);
-    rows.noalias() = y * qkv.weight.transpose();
+    matmul_bt(y, qkv.weight, rows);
     rows.rowwise() += qkv.bias.transpose();
     if (qk_norm)
       for (Eigen::Index r = 0; r < n; ++r) {
