@@ -15,7 +15,9 @@ BUILD_DIR=${BUILD_DIR:-build-asan}
 JOBS=${JOBS:-$(nproc)}
 start=$(date +%s)
 
-cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPCL_FUSER_SANITIZE=ON \
+# -g1 (line tables only): sanitizer reports keep file:line while the build is much cheaper than -g.
+cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" \
+  -DPCL_FUSER_SANITIZE=ON \
   -DPCL_FUSER_BUILD_PYTHON=OFF -DPCL_FUSER_BUILD_EXAMPLES=OFF -DPCL_FUSER_BUILD_BENCH=OFF \
   > "$BUILD_DIR.configure.log"
 cmake --build "$BUILD_DIR" -j"$JOBS"
