@@ -5,6 +5,7 @@
 
 #include "pcl_fuser/engine/gemm.hpp"
 #include "pcl_fuser/engine/parallel.hpp"
+#include "pcl_fuser/engine/softmax.hpp"
 
 namespace pcl_fuser::engine {
 namespace {
@@ -27,6 +28,7 @@ void attend(const MatrixRM& qkv, int dim, int hd, const Task& t, MatrixRM& out) 
   MatrixRM S;
   Eigen::VectorXf row_max = Eigen::VectorXf::Constant(t.q_size, -std::numeric_limits<float>::infinity());
   Eigen::VectorXf row_sum = Eigen::VectorXf::Zero(t.q_size);
+  Eigen::VectorXf correction(t.q_size);
   for (std::int64_t k0 = 0; k0 < t.seg_size; k0 += kAttentionKeyBlock) {
     const std::int64_t nk = std::min<std::int64_t>(kAttentionKeyBlock, t.seg_size - k0);
     const float* kb = base + (t.seg_begin + k0) * stride;
@@ -34,15 +36,9 @@ void attend(const MatrixRM& qkv, int dim, int hd, const Task& t, MatrixRM& out) 
     const StridedMap V(kb + 2 * dim + t.head * hd, nk, hd, Eigen::OuterStride<>(stride));
     S.resize(t.q_size, nk);
     matmul_bt(Q, K, S);
-    S *= scale;
-    for (Eigen::Index r = 0; r < S.rows(); ++r) {
-      const float m_new = std::max(row_max[r], S.row(r).maxCoeff());
-      const float correction = std::exp(row_max[r] - m_new);  // 0 on the first block
-      S.row(r) = (S.row(r).array() - m_new).exp();
-      row_sum[r] = row_sum[r] * correction + S.row(r).sum();
-      acc.row(r) *= correction;
-      row_max[r] = m_new;
-    }
+    online_softmax_block(S.data(), static_cast<int>(t.q_size), static_cast<int>(nk), static_cast<int>(nk), scale,
+                         row_max.data(), row_sum.data(), correction.data());
+    acc.array().colwise() *= correction.array();
     matmul(S, V, acc, true);
   }
   StridedMapMut O(out.data() + t.q_begin * dim + t.head * hd, t.q_size, hd, Eigen::OuterStride<>(dim));

@@ -25,17 +25,6 @@ constexpr int kNr = 16;
 constexpr int kKc = 256;
 constexpr int kNc = 512;
 
-// PCL_FUSER_GEMM_KERNEL=eigen forces the portable path (benchmarks compare both in one binary).
-bool use_avx2_fma() {
-  static const bool ok = [] {
-    const char* forced = std::getenv("PCL_FUSER_GEMM_KERNEL");
-    if (forced && std::string(forced) == "eigen") return false;
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  }();
-  return ok;
-}
-
 // Packs op(B)[k0:k0+kc, n0:n0+nc] as ceil(nc/16) panels of [kc][16] floats, zero-padded on the right.
 void pack_b(const float* B, int ldb, bool bt, int k0, int kc, int n0, int nc, float* out) {
   const int panels = (nc + kNr - 1) / kNr;
@@ -105,6 +94,17 @@ constexpr MicroKernel kKernels[kMr + 1] = {nullptr,          micro_kernel<1>, mi
 
 namespace detail {
 
+// PCL_FUSER_GEMM_KERNEL=eigen forces the portable path (benchmarks compare both in one binary).
+bool avx2_fma_enabled() {
+  static const bool ok = [] {
+    const char* forced = std::getenv("PCL_FUSER_GEMM_KERNEL");
+    if (forced && std::string(forced) == "eigen") return false;
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  }();
+  return ok;
+}
+
 void gemm_eigen(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
                 float* C, int ldc, bool accumulate) {
   MapRM c(C, M, N, Eigen::OuterStride<>(ldc));
@@ -123,7 +123,7 @@ void gemm_eigen(int M, int N, int K, const float* A, int lda, const float* B, in
 
 bool gemm_avx2(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
                float* C, int ldc, bool accumulate) {
-  if (!use_avx2_fma()) return false;
+  if (!avx2_fma_enabled()) return false;
   thread_local std::vector<float> packed;
   packed.resize(static_cast<std::size_t>(kKc) * kNc);
   for (int n0 = 0; n0 < N; n0 += kNc) {
@@ -159,6 +159,6 @@ void gemm(int M, int N, int K, const float* A, int lda, const float* B, int ldb,
     detail::gemm_eigen(M, N, K, A, lda, B, ldb, b_transposed, C, ldc, accumulate);
 }
 
-const char* gemm_kernel_name() { return use_avx2_fma() ? "avx2-fma" : "eigen"; }
+const char* gemm_kernel_name() { return detail::avx2_fma_enabled() ? "avx2-fma" : "eigen"; }
 
 }  // namespace pcl_fuser::engine

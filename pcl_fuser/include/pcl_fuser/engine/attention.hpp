@@ -14,7 +14,7 @@ struct Segment {
   std::int64_t size = 0;
 };
 
-constexpr int kAttentionQueryBlock = 64;
+constexpr int kAttentionQueryBlock = 256;
 constexpr int kAttentionKeyBlock = 256;
 
 /// qkv: [T, 3d] with q = columns 0..d-1, k = d..2d-1, v = 2d..3d-1, head h at h*hd within each.

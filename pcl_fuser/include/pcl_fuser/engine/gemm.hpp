@@ -21,6 +21,8 @@ void gemm(int M, int N, int K, const float* A, int lda, const float* B, int ldb,
 const char* gemm_kernel_name();
 
 namespace detail {
+/// Whether the AVX2 + FMA kernels run: the CPU has both and PCL_FUSER_GEMM_KERNEL is not "eigen".
+bool avx2_fma_enabled();
 /// The portable Eigen path (always available).
 void gemm_eigen(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
                 float* C, int ldc, bool accumulate);
