@@ -130,6 +130,42 @@ void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std:
   }
 }
 
+/// FPFH + RANSAC for the pairs whose ICP edge failed or scored below `below`; a RANSAC edge
+/// replaces the ICP one when it scores higher. Features are computed only for the scans involved.
+void global_fallback(const std::vector<Cloud>& scans, std::vector<PairResult>& results, std::vector<bool>& usable,
+                     double below, double min_score, double voxel, const RefineOptions& opt) {
+  std::vector<std::size_t> redo;
+  std::vector<int> needed;
+  for (std::size_t k = 0; k < results.size(); ++k)
+    if (!usable[k] || results[k].score < below) {
+      redo.push_back(k);
+      needed.push_back(results[k].i);
+      needed.push_back(results[k].j);
+    }
+  if (redo.empty()) return;
+  std::sort(needed.begin(), needed.end());
+  needed.erase(std::unique(needed.begin(), needed.end()), needed.end());
+  PreprocessOptions pre;
+  pre.voxel = voxel;
+  pre.threads = opt.threads;
+  if (opt.progress) opt.progress("features", 0.0);
+  std::vector<ScanFeatures> feats(scans.size());
+  for (int v : needed) feats[v] = preprocess_scan(scans[v], static_cast<std::size_t>(v), pre);
+  PairwiseOptions pw;
+  pw.voxel = voxel;
+  const int nt = resolve_threads(opt.threads);
+#pragma omp parallel for schedule(dynamic) num_threads(nt)
+  for (std::ptrdiff_t q = 0; q < std::ptrdiff_t(redo.size()); ++q) {
+    const std::size_t k = redo[q];
+    const int i = results[k].i, j = results[k].j;
+    PairResult g = register_pair(feats[i], feats[j], i, j, pw, pair_seed(opt.seed, i, j));
+    if (g.valid && g.score >= min_score && (!usable[k] || g.score > results[k].score)) {
+      results[k] = g;
+      usable[k] = true;
+    }
+  }
+}
+
 }  // namespace
 
 namespace {
@@ -240,11 +276,9 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   PreprocessOptions pre;
   pre.voxel = voxel;
   pre.threads = opt.threads;
-  pre.compute_features = opt.global_fallback_score > 0;
+  pre.compute_features = false;  // FPFH only for the scans a fallback needs (below)
   if (opt.progress) opt.progress("preprocess", 0.0);
   const auto feats = preprocess_scans(scans, pre);
-  PairwiseOptions fallback;
-  fallback.voxel = voxel;
 
   // Coarse-to-fine stages: halve the distance (and the source stride) down to 1.5 voxels.
   const double d0 = opt.max_correspondence_distance > 0 ? opt.max_correspondence_distance : 10.0 * voxel;
@@ -285,13 +319,6 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
       p.valid = drot <= opt.max_rotation_change_deg && dt <= max_dt;
       usable[k] = p.valid && p.score >= opt.min_score;
     }
-    if (opt.global_fallback_score > 0 && (!usable[k] || p.score < opt.global_fallback_score)) {
-      PairResult g = register_pair(feats[i], feats[j], i, j, fallback, pair_seed(opt.seed, i, j));
-      if (g.valid && g.score >= opt.min_score && (!usable[k] || g.score > p.score)) {
-        p = g;
-        usable[k] = true;
-      }
-    }
     const std::size_t f = ++finished;
     if (opt.progress) {
 #pragma omp critical(pcl_fuser_refine_progress)
@@ -299,6 +326,8 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
     }
   }
   out.num_pair_registrations = pairs.size();
+  if (opt.global_fallback_score > 0)
+    global_fallback(scans, results, usable, opt.global_fallback_score, opt.min_score, voxel, opt);
 
   std::vector<RelativePose> rel;
   std::vector<std::size_t> rel_pair;

@@ -82,7 +82,10 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   pre.voxel = options.voxel > 0 ? options.voxel : auto_voxel(scans);
   pre.threads = options.threads;
   if (options.progress) options.progress("features", 0.0);
-  const auto feats = preprocess_scans(scans, pre);
+  std::vector<ScanFeatures> feats(scans.size());  // FPFH only for the scans in a candidate pair
+  for (const auto& [v, u] : candidates)
+    for (int w : {v, u})
+      if (!feats[w].points) feats[w] = preprocess_scan(scans[w], static_cast<std::size_t>(w), pre);
   PairwiseOptions pw;
   pw.voxel = pre.voxel;
   const auto results = register_pairs(feats, candidates, pw, options.threads, options.seed, options.progress);
