@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
       .option("voxel", "M", "voxel size in metres (default: automatic)")
       .option("threads", "N", "threads (default: all cores)")
       .option("seed", "S", "RANSAC seed")
-      .option("neighbors", "K", "sparse-graph neighbours per scan")
+      .option("neighbors", "K", "sparse-graph neighbours per scan (0 = automatic)")
       .flag("pairs", "print every edge with its error against the ground truth")
       .flag("pairwise", "diagnostics: register every pair on its own, with stage times")
       .option("out", "PREFIX", "write poses to PREFIX.<set>.<graph>.txt")

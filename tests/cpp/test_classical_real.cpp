@@ -75,6 +75,24 @@ TEST_P(ClassicalReal, BeatsIdentityWithHighRecall) {
   EXPECT_TRUE(r.poses[0].isApprox(Pose::Identity(), 1e-12));
 }
 
+TEST_P(ClassicalReal, SparseGraphNeedsAThirdOfThePairs) {
+  const Case c = GetParam();
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/" + c.name;
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  const ScanSequence seq = load_scan_folder(dir);
+  const PoseList gt = load_ground_truth(dir, seq.names);
+  classical::ClassicalOptions opt;
+  opt.graph = "sparse";
+  const AlignResult r = classical::register_classical(seq.clouds, opt);
+  const PairStats s = pair_stats(r.poses, gt, c.rr_te);
+  const std::size_t n = seq.clouds.size(), full = n * (n - 1) / 2;
+  std::printf("[classical-sparse] %-28s RR %.1f%%  median RE %.3f deg  TE %.4f m  #pairs %zu of %zu\n", c.name, s.rr,
+              s.median_re, s.median_te, r.num_pair_registrations, full);
+  EXPECT_LE(3 * r.num_pair_registrations, full);
+  EXPECT_GE(s.rr, c.min_rr);
+  EXPECT_LT(s.median_re, c.max_med_re);
+}
+
 INSTANTIATE_TEST_SUITE_P(SharedData, ClassicalReal,
                          ::testing::Values(Case{"3dmatch_redkitchen_frag6", 0.3, 90.0, 3.0},
                                            Case{"3dmatch_toolbox_rgbd_clip10", 0.3, 95.0, 3.0},

@@ -155,6 +155,10 @@ TEST(ClassicalSynthetic, BadInputIsRejectedClearly) {
   EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
   opt.voxel = 1e-7;  // too fine for pcl::VoxelGrid's 32-bit indices
   EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
+  opt.voxel = 0;
+  opt.graph = "sparse";
+  opt.sparse_neighbors = -1;
+  EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
 }
 
 TEST(ClassicalSynthetic, AutoVoxelScalesWithTheScene) {

@@ -105,6 +105,8 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
   const int n = static_cast<int>(scans.size());
   if (opt.graph != "full" && opt.graph != "pruned" && opt.graph != "sparse")
     throw InvalidInput("unknown pose graph '" + opt.graph + "' (expected full, pruned or sparse)");
+  if (opt.sparse_neighbors < 0)
+    throw InvalidInput("sparse_neighbors must be >= 0 (0 = automatic), got " + std::to_string(opt.sparse_neighbors));
   PoseGraph g;
   const double keep = opt.graph == "pruned" ? std::max(opt.min_score, opt.prune_score) : opt.min_score;
   auto usable = [&](const PairResult& p) { return p.valid && p.score >= keep; };
@@ -112,7 +114,8 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
     g.pairs = register_pairs(scans, all_pairs(n), pairwise, opt.threads, opt.seed, opt.progress);
   } else {
     const std::size_t budget = std::size_t(n) * (n - 1) / 2;
-    auto candidates = descriptor_neighbour_pairs(scans, std::max(1, opt.sparse_neighbors));
+    const int k = opt.sparse_neighbors > 0 ? opt.sparse_neighbors : (n < 8 ? 1 : 2);
+    auto candidates = descriptor_neighbour_pairs(scans, k);
     std::set<std::pair<int, int>> tried;
     std::vector<std::vector<double>> D(n, std::vector<double>(n, 0.0));
     for (int i = 0; i < n; ++i)

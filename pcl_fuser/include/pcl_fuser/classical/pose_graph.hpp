@@ -14,7 +14,9 @@ namespace pcl_fuser::classical {
 
 struct GraphOptions {
   std::string graph = "full";  ///< full | pruned | sparse
-  int sparse_neighbors = 2;    ///< sparse: k most similar scans per scan
+  /// sparse: k most similar scans per scan (plus a spanning tree). 0 = auto: 1 below 8 scans,
+  /// where two neighbours per scan already make half the complete graph, else 2.
+  int sparse_neighbors = 0;
   double min_score = 0.08;     ///< edges below never reach the synchronisation (any graph)
   double prune_score = 0.2;    ///< pruned: edges below this are dropped
   double good_score = 0.2;     ///< sparse: an edge this good counts as verified for connectivity
