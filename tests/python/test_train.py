@@ -1,4 +1,4 @@
-"""Trainer: loss falls on a fixed small set; checkpoints resume; logs are written."""
+"""Trainer: loss falls on a fixed small set; checkpoints resume; logs are written (with the identity baseline)."""
 import json
 
 import numpy as np
@@ -41,4 +41,18 @@ def test_checkpoint_resume(tmp_path):
     assert res["step"] == 5
     recs = [json.loads(l) for l in open(tmp_path / "log.jsonl")]
     assert any("val" in r and "RR" in r["val"]["synthetic"] for r in recs)
+    # Validation logs the identity-pose baseline beside the model's RR.
+    val = [r["val"]["synthetic"] for r in recs if "val" in r][0]
+    assert 0.0 <= val["identity_RR"] <= 100.0 and np.isfinite(val["identity_RE_median"])
     assert [r["step"] for r in recs if "loss" in r][-2:] == [4, 5]
+
+
+def test_validator_identity_baseline_matches_the_metrics():
+    from fuser_train.config import ModelConfig
+    from fuser_train.metrics import pooled_metrics
+    from fuser_train.validate import Validator
+    v = Validator(_gen, ModelConfig.tiny(), num_seeds=3, num_scans=3, data_dir=None, seed=5)
+    seqs = [_gen(5 + k, 3) for k in range(3)]
+    want = pooled_metrics([(np.repeat(np.eye(4)[None], len(s.poses), 0), s.poses) for s in seqs])
+    assert v.identity["synthetic"]["RR"] == want["RR"]
+    assert v.identity["synthetic"]["RE_median"] == want["RE_median"]

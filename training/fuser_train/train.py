@@ -197,7 +197,8 @@ def train(args, generator=None, log=print):
         if args.val_every > 0 and step % args.val_every == 0:
             val = validator.run(model, dev)
             log_f.write(json.dumps({"step": step, "val": val}) + "\n"); log_f.flush()
-            log(f"val step {step}: " + ", ".join(f"{k} RR {v.get('RR', float('nan')):.1f}" for k, v in val.items()))
+            log(f"val step {step}: " + ", ".join(f"{k} RR {v.get('RR', float('nan')):.1f} (identity "
+                                                 f"{v.get('identity_RR', float('nan')):.1f})" for k, v in val.items()))
         if time.time() - t_ckpt > args.ckpt_minutes * 60.0:
             save_checkpoint(ckpt_path, model, opt, {"step": step, "elapsed": elapsed_before + time.time() - t_start,
                                                     "source_counter": source.counter}, stream.rng, args)

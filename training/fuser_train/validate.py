@@ -45,6 +45,11 @@ class Validator:
             from .data import load_folder
             s = load_folder(folder)
             self.sets[os.path.basename(folder)] = [(voxelize_scans(s.clouds, cfg.voxel), s.poses)]
+        # The identity-pose baseline of every set: a model's RR only means something above it.
+        self.identity = {}
+        for name, seqs in self.sets.items():
+            m = pooled_metrics([(np.repeat(np.eye(4)[None], len(gt), 0), gt) for _, gt in seqs])
+            self.identity[name] = {"RR": m.get("RR", float("nan")), "RE_median": m.get("RE_median", float("nan"))}
 
     def run(self, model: Fuser, device="cpu") -> Dict[str, Dict[str, float]]:
         res = {}
@@ -55,5 +60,7 @@ class Validator:
                 w = pooled_metrics([(p["world"], gt) for p, gt in preds])
                 m["world_RR"] = w.get("RR", float("nan"))
                 m["world_RE_median"] = w.get("RE_median", float("nan"))
+            m["identity_RR"] = self.identity[name]["RR"]
+            m["identity_RE_median"] = self.identity[name]["RE_median"]
             res[name] = m
         return res
