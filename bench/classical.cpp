@@ -66,6 +66,7 @@ int main(int argc, char** argv) {
       .option("threads", "N", "threads (default: all cores)")
       .option("seed", "S", "RANSAC seed")
       .option("neighbors", "K", "sparse-graph neighbours per scan (0 = automatic)")
+      .option("joint-min-score", "S", "joint ICP: weaker accepted edges only where needed for connectivity")
       .flag("pairs", "print every edge with its error against the ground truth")
       .flag("pairwise", "diagnostics: register every pair on its own, with stage times")
       .option("out", "PREFIX", "write poses to PREFIX.<set>.<graph>.txt")
@@ -82,6 +83,7 @@ int main(int argc, char** argv) {
   opt.threads = static_cast<int>(args.get_int_or("threads", opt.threads));
   opt.seed = static_cast<std::uint64_t>(args.get_int_or("seed", static_cast<long long>(opt.seed)));
   opt.sparse_neighbors = static_cast<int>(args.get_int_or("neighbors", opt.sparse_neighbors));
+  opt.joint_min_score = args.get_double_or("joint-min-score", opt.joint_min_score);
   const bool show_pairs = args.has("pairs"), pairwise_only = args.has("pairwise");
   const std::string out = args.get_or("out", "");
   for (const auto& n : args.get_all("synthetic")) folders.push_back("synthetic:" + n);
@@ -125,9 +127,9 @@ int main(int argc, char** argv) {
             re = se3::rotation_error_deg(G.topLeftCorner<3, 3>(), p.T_ij.topLeftCorner<3, 3>());
             te = (G.topRightCorner<3, 1>() - p.T_ij.topRightCorner<3, 1>()).norm();
           }
-          std::printf("  %2d-%2d corr %5d inl %4d score %.3f (%.3f/%.3f) rmse %.4f | err %7.2f deg %.3f m | t %.3f %.3f %.3f\n",
-                      i, j, p.correspondences, p.ransac_inliers, p.score, p.fitness, p.fitness_i, p.rmse, re, te,
-                      p.seconds_match, p.seconds_ransac, p.seconds_icp);
+          std::printf("  %2d-%2d corr %5d inl %4d score %.3f (%.3f/%.3f) rmse %.4f free %.3f valid %d | err %7.2f deg %.3f m | t %.3f %.3f %.3f\n",
+                      i, j, p.correspondences, p.ransac_inliers, p.score, p.fitness, p.fitness_i, p.rmse,
+                      p.free_space_violation, int(p.valid), re, te, p.seconds_match, p.seconds_ransac, p.seconds_icp);
           std::fflush(stdout);
         }
       continue;

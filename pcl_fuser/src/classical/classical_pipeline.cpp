@@ -131,9 +131,11 @@ void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std:
 }
 
 /// FPFH + RANSAC for the pairs whose ICP edge failed or scored below `below`; a RANSAC edge
-/// replaces the ICP one when it scores higher. Features are computed only for the scans involved.
+/// replaces the ICP one when it scores higher (and passes the free-space check where it applies).
+/// Features are computed only for the scans involved.
 void global_fallback(const std::vector<Cloud>& scans, std::vector<PairResult>& results, std::vector<bool>& usable,
-                     double below, double min_score, double voxel, const RefineOptions& opt) {
+                     double below, double min_score, double voxel, const FreeSpaceCheck* free_space,
+                     const RefineOptions& opt) {
   std::vector<std::size_t> redo;
   std::vector<int> needed;
   for (std::size_t k = 0; k < results.size(); ++k)
@@ -159,6 +161,7 @@ void global_fallback(const std::vector<Cloud>& scans, std::vector<PairResult>& r
     const std::size_t k = redo[q];
     const int i = results[k].i, j = results[k].j;
     PairResult g = register_pair(feats[i], feats[j], i, j, pw, pair_seed(opt.seed, i, j));
+    if (free_space && g.valid && violates_free_space(g, *free_space)) continue;
     if (g.valid && g.score >= min_score && (!usable[k] || g.score > results[k].score)) {
       results[k] = g;
       usable[k] = true;
@@ -169,6 +172,31 @@ void global_fallback(const std::vector<Cloud>& scans, std::vector<PairResult>& r
 }  // namespace
 
 namespace {
+
+/// The pairs of the joint ICP: accepted edges with an overlap score >= min_score, plus the best
+/// weaker ones where they are needed to keep the accepted graph's connectivity (Kruskal order).
+std::vector<std::pair<int, int>> joint_pairs(int n, const std::vector<PairResult>& pairs,
+                                             const std::vector<bool>& accepted, double min_score) {
+  std::vector<std::size_t> order;
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (accepted[k]) order.push_back(k);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return pairs[a].score > pairs[b].score; });
+  std::vector<int> parent(n);
+  for (int v = 0; v < n; ++v) parent[v] = v;
+  auto root = [&](int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  std::vector<std::pair<int, int>> out;
+  for (std::size_t k : order) {
+    const int a = root(pairs[k].i), b = root(pairs[k].j);
+    if (pairs[k].score < min_score && a == b) continue;
+    parent[a] = b;
+    out.emplace_back(pairs[k].i, pairs[k].j);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
 
 /// Final joint point-to-plane refinement over the accepted pairs, then the gauge fix.
 void joint_refine(const std::vector<ScanFeatures>& feats, const std::vector<std::pair<int, int>>& pairs,
@@ -196,6 +224,8 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   if (opt.graph != "full" && opt.graph != "pruned" && opt.graph != "sparse")
     throw InvalidInput("unknown pose graph '" + opt.graph + "' (expected full, pruned or sparse)");
   parse_robust_loss(opt.robust_loss);
+  if (!(opt.joint_min_score >= 0.0))
+    throw InvalidInput("joint_min_score must be >= 0, got " + std::to_string(opt.joint_min_score));
   const int n = static_cast<int>(scans.size());
   const double voxel = opt.voxel > 0 ? opt.voxel : auto_voxel(scans);
   if (opt.progress) opt.progress("preprocess", 0.0);
@@ -236,12 +266,9 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   out.registered = sync.registered;
   for (const auto& w : sync.warnings) out.warnings.push_back(w);
   std::vector<bool> accepted(graph.pairs.size(), false);
-  std::vector<std::pair<int, int>> mv_pairs;
   for (std::size_t e = 0; e < rel.size(); ++e)
-    if (sync.edge_accepted[e]) {
-      accepted[rel_pair[e]] = true;
-      mv_pairs.emplace_back(rel[e].i, rel[e].j);
-    }
+    if (sync.edge_accepted[e]) accepted[rel_pair[e]] = true;
+  const auto mv_pairs = joint_pairs(n, graph.pairs, accepted, opt.joint_min_score);
   if (opt.progress) opt.progress("synchronize", 1.0);
   joint_refine(feats, mv_pairs, voxel, 3.0, opt.multiview_icp_iterations, opt.reference, opt.threads, opt.progress,
                out.poses);
@@ -316,8 +343,9 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
       p.fitness_i = overlap_fitness(feats[j], feats[i], se3::inverse(ir.T), fd, 0.7);
       p.score = std::max(p.fitness, p.fitness_i);
       p.information = information_matrix(feats[i], feats[j], ir.T, fd);
+      p.free_space_violation = pair_free_space_violation(*feats[i].view, *feats[i].points, *feats[j].view,
+                                                         *feats[j].points, ir.T, voxel);
       p.valid = drot <= opt.max_rotation_change_deg && dt <= max_dt;
-      usable[k] = p.valid && p.score >= opt.min_score;
     }
     const std::size_t f = ++finished;
     if (opt.progress) {
@@ -326,8 +354,12 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
     }
   }
   out.num_pair_registrations = pairs.size();
+  const bool free_space_applied =
+      opt.free_space.max_violation < 1.0 && reject_free_space_violations(results, opt.free_space) >= 0;
+  for (std::size_t k = 0; k < results.size(); ++k) usable[k] = results[k].valid && results[k].score >= opt.min_score;
   if (opt.global_fallback_score > 0)
-    global_fallback(scans, results, usable, opt.global_fallback_score, opt.min_score, voxel, opt);
+    global_fallback(scans, results, usable, opt.global_fallback_score, opt.min_score, voxel,
+                    free_space_applied ? &opt.free_space : nullptr, opt);
 
   std::vector<RelativePose> rel;
   std::vector<std::size_t> rel_pair;

@@ -314,6 +314,9 @@ PairResult register_pair(const ScanFeatures& target, const ScanFeatures& source,
   out.fitness_i = overlap_fitness(source, target, se3::inverse(ir.T), fd, opt.fitness_normal_cos);
   out.score = std::max(out.fitness, out.fitness_i);
   out.information = information_matrix(target, source, ir.T, fd);
+  if (target.view && source.view)
+    out.free_space_violation =
+        pair_free_space_violation(*target.view, *target.points, *source.view, *source.points, ir.T, opt.voxel);
   out.valid = true;
   out.seconds_icp = since(t0);
   return out;

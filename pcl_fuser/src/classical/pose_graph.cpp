@@ -112,6 +112,7 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
   auto usable = [&](const PairResult& p) { return p.valid && p.score >= keep; };
   if (opt.graph != "sparse") {
     g.pairs = register_pairs(scans, all_pairs(n), pairwise, opt.threads, opt.seed, opt.progress);
+    if (opt.free_space.max_violation < 1.0) reject_free_space_violations(g.pairs, opt.free_space);
   } else {
     const std::size_t budget = std::size_t(n) * (n - 1) / 2;
     const int k = opt.sparse_neighbors > 0 ? opt.sparse_neighbors : (n < 8 ? 1 : 2);
@@ -125,6 +126,7 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
       auto res = register_pairs(scans, candidates, pairwise, opt.threads, opt.seed, opt.progress,
                                 g.pairs.size(), std::max(expected, g.pairs.size() + candidates.size()));
       for (auto& r : res) g.pairs.push_back(r);
+      if (opt.free_space.max_violation < 1.0) reject_free_space_violations(g.pairs, opt.free_space);
       for (const auto& c : candidates) tried.insert(c);
       // Components over verified edges; bridge them with the next most similar untried pairs.
       std::vector<int> parent(n);

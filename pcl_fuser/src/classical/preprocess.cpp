@@ -191,6 +191,7 @@ ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const Pr
   }
   out.points->width = static_cast<std::uint32_t>(out.points->size());
   out.points->height = 1;
+  out.view = std::make_shared<const RangeImage>(*out.points);
   out.tree = std::make_shared<KdTree<PointN>>(*out.points, 3, [](const PointN& p, float* o) {
     o[0] = p.x;
     o[1] = p.y;

@@ -14,6 +14,7 @@
 #include <utility>
 #include <vector>
 
+#include "pcl_fuser/classical/free_space.hpp"
 #include "pcl_fuser/core/result.hpp"
 #include "pcl_fuser/core/types.hpp"
 
@@ -25,12 +26,13 @@ struct ClassicalOptions {
   int threads = 0;                ///< <= 0: all cores
   int reference = 0;
   std::uint64_t seed = 0;
-  int sparse_neighbors = 0;      ///< sparse: k most similar scans per scan; 0 = auto (see GraphOptions)
+  int sparse_neighbors = 0;       ///< sparse: k most similar scans per scan; 0 = auto (see GraphOptions)
   double min_score = 0.08;        ///< pair overlap score needed to enter the synchronisation
   double prune_score = 0.2;       ///< pruned graph: stricter threshold
   std::string robust_loss = "cauchy";  ///< synchronisation IRLS kernel: l2 | huber | l1 | cauchy
   int ransac_iterations = 100000;
   int multiview_icp_iterations = 12;   ///< 0 = skip the joint refinement
+  double joint_min_score = 0.0;   ///< joint refinement: weaker accepted edges only where needed for connectivity
   ProgressCallback progress;
 };
 
@@ -53,6 +55,7 @@ struct RefineOptions {
   /// costs RANSAC on its pairs only. 0 = off (ICP from the prior only).
   double global_fallback_score = 0.0;
   std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
+  FreeSpaceCheck free_space;                 ///< see free_space.hpp; max_violation >= 1 turns it off
   std::string robust_loss = "cauchy";
   ProgressCallback progress;
 };

@@ -71,6 +71,7 @@ struct PairResult {
   double fitness_i = 0.0;  ///< the same for scan i points in scan j
   double score = 0.0;      ///< max(fitness, fitness_i): edge quality in [0, 1]
   double rmse = 0.0;
+  double free_space_violation = 0.0;  ///< see pair_free_space_violation
   int ransac_inliers = 0;
   int correspondences = 0;  ///< feature correspondences fed to RANSAC
   Matrix6d information = Matrix6d::Zero();

@@ -1,12 +1,14 @@
 #pragma once
 // Which pairs to register and running them: `full` (all N(N-1)/2 pairs), `pruned` (full, then
 // edges below a score dropped) and `sparse` (k most similar scans by a global descriptor plus a
-// spanning tree, augmented until the verified graph is connected). Pairs run in parallel with
+// spanning tree, augmented until the verified graph is connected). Pairs that put one scan in
+// the other's observed free space are dropped when the scans are in sensor frames. Pairs run in parallel with
 // OpenMP (dynamic schedule), each with its own seed, so results do not depend on thread count.
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "pcl_fuser/classical/free_space.hpp"
 #include "pcl_fuser/classical/pairwise.hpp"
 #include "pcl_fuser/core/result.hpp"
 
@@ -20,6 +22,7 @@ struct GraphOptions {
   double min_score = 0.08;     ///< edges below never reach the synchronisation (any graph)
   double prune_score = 0.2;    ///< pruned: edges below this are dropped
   double good_score = 0.2;     ///< sparse: an edge this good counts as verified for connectivity
+  FreeSpaceCheck free_space;   ///< wrong-but-overlapping pairs; max_violation >= 1 turns it off
   int threads = 0;
   std::uint64_t seed = 0;
   ProgressCallback progress;

@@ -10,6 +10,7 @@
 #include <memory>
 #include <vector>
 
+#include "pcl_fuser/classical/free_space.hpp"
 #include "pcl_fuser/classical/kd_tree.hpp"
 #include "pcl_fuser/core/types.hpp"
 
@@ -35,6 +36,7 @@ struct ScanFeatures {
   std::shared_ptr<KdTree<PointN>> tree;                 ///< xyz search over `points` (query: point.data)
   std::shared_ptr<KdTree<Feature>> feature_tree;        ///< FPFH search over `features` (query: histogram)
   Eigen::VectorXf descriptor;                           ///< mean FPFH (33), L1-normalised
+  std::shared_ptr<const RangeImage> view;               ///< nearest range per direction (free-space check)
   std::size_t input_points = 0;                         ///< finite input points
   double voxel = 0.0;
 };
