@@ -1,12 +1,17 @@
 // FUSER engine benchmark: wall time, FLOPs per stage and peak RSS of Fuser::predict on synthetic
 // depth-frame-like scans, against the FLOP limit = FLOPs / (measured fp32 GEMM peak of the engine kernel).
 //   bench_engine [--configs small,large] [--scans 10,30,60,100,200] [--large-scans 10]
-//                [--points-min 20000] [--points-max 60000] [--threads 2] [--seed 0]
+//                [--data DIR] [--points-min 20000] [--points-max 60000] [--threads 2] [--seed 0]
+// --data DIR uses the real scans of a data folder, cycled to N scans (every copy after the first
+// pass turned by a random rotation about its sensor, so no two scans coincide); without it the
+// scans are synthetic depth frames (about twice the extent of a 3DMatch frame: ~220 superpoints
+// against ~100, so the cross-scan attention costs ~4x more than on real frames).
 // Each case runs in its own forked process so its peak RSS is its own.
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -17,6 +22,7 @@
 #include <vector>
 
 #include "pcl_fuser/core/cli_args.hpp"
+#include "pcl_fuser/core/scan_io.hpp"
 #include "pcl_fuser/engine/fuser.hpp"
 #include "pcl_fuser/engine/gemm.hpp"
 #include "pcl_fuser/engine/parallel.hpp"
@@ -65,37 +71,64 @@ Cloud depth_frame(std::mt19937& rng, int points) {
 }
 
 /// fp32 GEMM rate of `threads` concurrent single-threaded GEMMs: the engine's kernel (gemm(),
-/// AVX2+FMA where the CPU has it) or, for comparison, Eigen's product as compiled here.
+/// AVX2+FMA where the CPU has it) or, for comparison, Eigen's product as compiled here. The peak is
+/// the best rate over the shapes the network runs (Linear layers on a row chunk, attention scores and
+/// values on a query block): a square 768^3 probe measured half of what the engine reaches on two
+/// threads, because its B panels do not fit the shared cache, and gave "limits" the engine beat 2x.
 double gemm_peak_gflops(int threads, bool engine_kernel) {
-  const int n = 768, reps = 6;
+  struct Shape { int m, n, k; bool bt; };
+  const Shape shapes[] = {{1536, 1024, 256, true},   // MLP fc1 / qkv (weights [out, in])
+                          {1536, 256, 1024, true},   // MLP fc2
+                          {256, 4096, 32, true},     // attention scores q k^T, head dim 32
+                          {256, 32, 4096, false}};   // attention p v
   double best = 0.0;
-  for (int trial = 0; trial < 2; ++trial) {
-    const double t0 = now();
-    parallel_tasks(threads, threads, [&](std::int64_t) {
-      MatrixRM a = MatrixRM::Random(n, n), b = MatrixRM::Random(n, n), c(n, n);
-      for (int r = 0; r < reps; ++r) {
-        if (engine_kernel) matmul_bt(a, b, c);
-        else c.noalias() = a * b.transpose();
-      }
-      if (c(0, 0) == 12345.0f) std::cerr << "";  // keep the result alive
-    });
-    const double dt = now() - t0;
-    best = std::max(best, threads * reps * 2.0 * n * n * double(n) / dt / 1e9);
+  for (const Shape& s : shapes) {
+    const double flops = 2.0 * s.m * s.n * double(s.k);
+    const int reps = std::max(2, static_cast<int>(3e9 / flops));
+    for (int trial = 0; trial < 2; ++trial) {
+      const double t0 = now();
+      parallel_tasks(threads, threads, [&](std::int64_t) {
+        MatrixRM a = MatrixRM::Random(s.m, s.k), c(s.m, s.n);
+        MatrixRM b = s.bt ? MatrixRM(MatrixRM::Random(s.n, s.k)) : MatrixRM(MatrixRM::Random(s.k, s.n));
+        for (int r = 0; r < reps; ++r) {
+          if (engine_kernel) s.bt ? matmul_bt(a, b, c) : matmul(a, b, c);
+          else if (s.bt) c.noalias() = a * b.transpose();
+          else c.noalias() = a * b;
+        }
+        if (c(0, 0) == 12345.0f) std::cerr << "";  // keep the result alive
+      });
+      const double dt = now() - t0;
+      best = std::max(best, threads * reps * flops / dt / 1e9);
+    }
   }
   return best;
 }
 
-void run_case(const std::string& config_name, int num_scans, int pmin, int pmax, int threads,
-              unsigned seed, double peak) {
+/// `num_scans` scans cycled from `real`, every copy after the first pass rotated about its sensor.
+std::vector<Cloud> cycle_real_scans(const std::vector<Cloud>& real, int num_scans, std::mt19937& rng) {
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<Cloud> scans;
+  for (int i = 0; i < num_scans; ++i) {
+    Cloud c = real[i % real.size()];
+    if (i >= static_cast<int>(real.size())) {
+      const Eigen::Matrix3f R = Eigen::Quaternionf(g(rng), g(rng), g(rng), g(rng)).normalized().toRotationMatrix();
+      for (auto& p : c) p = R * p;
+    }
+    scans.push_back(std::move(c));
+  }
+  return scans;
+}
+
+void run_case(const std::string& config_name, int num_scans, const std::vector<Cloud>& real, int pmin,
+              int pmax, int threads, unsigned seed, double peak) {
   const ModelConfig cfg = ModelConfig::preset(config_name);
   std::mt19937 rng(seed);
   std::uniform_int_distribution<int> npts(pmin, pmax);
   std::vector<Cloud> scans;
+  if (!real.empty()) scans = cycle_real_scans(real, num_scans, rng);
+  for (int i = static_cast<int>(scans.size()); i < num_scans; ++i) scans.push_back(depth_frame(rng, npts(rng)));
   std::size_t total_points = 0;
-  for (int i = 0; i < num_scans; ++i) {
-    scans.push_back(depth_frame(rng, npts(rng)));
-    total_points += scans.back().size();
-  }
+  for (const auto& c : scans) total_points += c.size();
   const double tw = now();
   const Fuser fuser(build_network(random_model(cfg, seed)), threads);
   const double weights_s = now() - tw;
@@ -158,6 +191,7 @@ int main(int argc, char** argv) {
     args.option("configs", "LIST", "configs", "small,large")
         .option("scans", "LIST", "scan counts for small", "10,30,60,100,200")
         .option("large-scans", "LIST", "scan counts for large", "10")
+        .option("data", "DIR", "real scans to cycle to N (default: synthetic depth frames)", "")
         .option("points-min", "N", "points per scan, min", "20000")
         .option("points-max", "N", "points per scan, max", "60000")
         .option("threads", "N", "threads (0 = all cores)", "2")
@@ -167,6 +201,8 @@ int main(int argc, char** argv) {
     const int pmin = static_cast<int>(args.get_int("points-min"));
     const int pmax = static_cast<int>(args.get_int("points-max"));
     const unsigned seed = static_cast<unsigned>(args.get_int("seed"));
+    std::vector<Cloud> real;
+    if (!args.get("data").empty()) real = load_scan_folder(args.get("data")).clouds;
     // The parent never starts OpenMP (fork after OpenMP is unsafe); the peak comes from a child.
     int pipefd[2];
     if (pipe(pipefd) != 0) throw std::runtime_error("pipe failed");
@@ -177,15 +213,16 @@ int main(int argc, char** argv) {
     double peaks[2] = {0.0, 0.0};
     if (read(pipefd[0], peaks, sizeof peaks) != sizeof peaks) throw std::runtime_error("no GEMM peak");
     const double peak = peaks[0];
-    std::printf("threads %d, measured fp32 GEMM peak %.1f GFLOP/s (engine kernel %s; Eigen as compiled: %.1f)\n",
-                threads, peak, gemm_kernel_name(), peaks[1]);
+    std::printf("threads %d, measured fp32 GEMM peak %.1f GFLOP/s (engine kernel %s; Eigen as compiled: %.1f); scans: %s\n",
+                threads, peak, gemm_kernel_name(), peaks[1],
+                real.empty() ? "synthetic depth frames" : ("cycled from " + args.get("data")).c_str());
     std::stringstream cs(args.get("configs"));
     std::string config;
     int failures = 0;
     while (std::getline(cs, config, ',')) {
       const auto counts = parse_list(config == "large" ? args.get("large-scans") : args.get("scans"));
       for (int n : counts)
-        failures += in_child([&] { run_case(config, n, pmin, pmax, threads, seed, peak); }) != 0;
+        failures += in_child([&] { run_case(config, n, real, pmin, pmax, threads, seed, peak); }) != 0;
     }
     return failures ? 1 : 0;
   });

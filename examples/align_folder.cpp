@@ -16,12 +16,12 @@
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s <folder> [method=fuser] [voxel=0 (method default)]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s <folder> [method=fuser+icp] [voxel=0 (method default)]\n", argv[0]);
     return 2;
   }
   using Cloud = pcl::PointCloud<pcl::PointXYZ>;
   pcl_fuser::FuserRegistration<pcl::PointXYZ> reg;
-  reg.setMethod(argc > 2 ? argv[2] : "fuser");
+  reg.setMethod(argc > 2 ? argv[2] : "fuser+icp");
   reg.setVoxelLeafSize(argc > 3 ? std::stod(argv[3]) : 0.0);
 
   // scan_*.ply if there are any, else every .ply/.pcd, sorted by name.

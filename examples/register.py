@@ -13,7 +13,7 @@ import pcl_fuser
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("folder", type=Path)
-parser.add_argument("--method", default="fuser", choices=pcl_fuser.available_methods())
+parser.add_argument("--method", default="fuser+icp", choices=pcl_fuser.available_methods())
 parser.add_argument("--voxel", type=float, default=None, help="front-end voxel (m)")
 parser.add_argument("--output", type=Path, default=Path("poses.txt"))
 args = parser.parse_args()

@@ -50,7 +50,7 @@ void write_merged(const std::string& path, const ScanSequence& seq, const AlignR
 int main(int argc, char** argv) {
   return cli::run_cli("fuser_align", [&]() {
     cli::ArgParser args("fuser_align", "register N partially overlapping scans into one common frame");
-    args.option("method", "NAME", "fuser | fuser-df | fuser+icp | classical-full | classical-sparse", "fuser")
+    args.option("method", "NAME", "fuser+icp | fuser | fuser-df | classical-full | classical-sparse", "fuser+icp")
         .option("model", "FILE", "FUSER prior weights (.safetensors); default: the shipped model")
         .option("surrogate", "FILE", "FUSER-DF surrogate weights; default: the shipped model")
         .option("out", "FILE", "write poses; format by extension: .txt .log .tum .json .g2o")

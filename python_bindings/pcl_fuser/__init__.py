@@ -175,7 +175,7 @@ class Registration:
     parallel.
     """
 
-    def __init__(self, method: str = "fuser", reference: int = 0,
+    def __init__(self, method: str = "fuser+icp", reference: int = 0,
                  voxel_size: Optional[float] = None, threads: Optional[int] = None,
                  model: Optional[str] = None, surrogate: Optional[str] = None,
                  progress: Optional[Callable[[str, float], Any]] = None, **more: Any):
@@ -199,7 +199,7 @@ class Registration:
         return result
 
 
-def register(clouds: Sequence[np.ndarray], method: str = "fuser", reference: int = 0,
+def register(clouds: Sequence[np.ndarray], method: str = "fuser+icp", reference: int = 0,
              voxel_size: Optional[float] = None, threads: Optional[int] = None,
              model: Optional[str] = None, surrogate: Optional[str] = None,
              **more: Any) -> Result:

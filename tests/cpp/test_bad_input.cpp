@@ -195,8 +195,8 @@ TEST(BadInputClouds, SinglePointAndIdenticalPointsGiveASaneResult) {
         }
         expect_sane_result(r, 2);
         if (method == "fuser") {
-          EXPECT_TRUE(has_warning(r, "scan 1: extent")) << all_warnings(r);
-          EXPECT_TRUE(has_warning(r, "scan 1: only")) << all_warnings(r);  // superpoints
+          EXPECT_TRUE(has_warning(r, " 1: extent")) << all_warnings(r);  // "scan 1: ..." or "scans 0 1: ..."
+          EXPECT_TRUE(has_warning(r, " 1: only")) << all_warnings(r);  // superpoints
         }
       }
     }

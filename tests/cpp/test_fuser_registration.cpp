@@ -95,7 +95,7 @@ TEST(FuserRegistration, NameAndDefaults) {
   EXPECT_EQ(reg.getReferenceIndex(), 0);
   EXPECT_EQ(reg.getNumClouds(), 0u);
   EXPECT_EQ(reg.getMaximumIterations(), 0);  // = the method's default
-  EXPECT_EQ(reg.getMethod(), "fuser");
+  EXPECT_EQ(reg.getMethod(), "fuser+icp");
   EXPECT_FALSE(reg.hasConverged());
 }
 

@@ -7,6 +7,7 @@
 #include "pcl_fuser/classical/layout_refinement.hpp"
 #include "pcl_fuser/classical/pairwise.hpp"
 #include "pcl_fuser/classical/preprocess.hpp"
+#include "pcl_fuser/core/error.hpp"
 #include "pcl_fuser/core/pair_selection.hpp"
 #include "pcl_fuser/core/scan_io.hpp"
 #include "pcl_fuser/core/se3.hpp"
@@ -139,6 +140,36 @@ TEST(LayoutRefinement, FallbackRePlacesMisplacedScans) {
   for (int i = 0; i < static_cast<int>(s.seq.size()); ++i) all[i] = i;
   expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
   EXPECT_LE(r.num_pair_registrations, 4 * s.seq.size() + 2 * 4);
+}
+
+TEST(LayoutRefinement, UnreliableLayoutHandsOverToClassicalSparse) {
+  // Every scan but the reference 40 m away in its own direction and turned: ICP ties nothing, so
+  // the layout is not trusted at all and the descriptor-chosen sparse graph registers the scans.
+  const auto& s = sample();
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  PoseList init = s.gt;
+  for (std::size_t i = 1; i < init.size(); ++i) {
+    Vector6d xi;
+    xi << u(rng), u(rng), u(rng), 40.0 * Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    init[i] = init[i] * se3::exp(xi);
+  }
+  const AlignResult r = classical::refine_layout(s.seq.clouds, init, {});
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_NE(r.warnings.front().find("classical-sparse"), std::string::npos) << r.warnings.front();
+  std::vector<int> all(s.seq.size());
+  for (int i = 0; i < static_cast<int>(s.seq.size()); ++i) all[i] = i;
+  expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
+
+  classical::LayoutRefineOptions never;
+  never.min_tied_fraction = 0.0;
+  never.fallback_candidates = 0;
+  const AlignResult kept = classical::refine_layout(s.seq.clouds, init, never);
+  for (const auto& w : kept.warnings) EXPECT_EQ(w.find("classical-sparse"), std::string::npos) << w;
+
+  classical::LayoutRefineOptions bad;
+  bad.min_tied_fraction = 1.5;
+  EXPECT_THROW(classical::refine_layout(s.seq.clouds, init, bad), InvalidInput);
 }
 
 TEST(LayoutRefinement, RecoversRealRgbdFramesFromFuserLikeErrors) {

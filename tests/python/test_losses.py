@@ -1,8 +1,9 @@
-"""Pose and world-head losses: zero at GT, permutation-invariant, invariant to the prediction gauge."""
+"""Pose, world-head and matching losses: zero at GT, permutation-invariant, invariant to the prediction gauge;
+the matching loss is low for features that name the same place and high for unrelated ones."""
 import numpy as np
 import torch
 
-from fuser_train.losses import make_targets, ordered_pairs, pose_loss, world_loss
+from fuser_train.losses import make_targets, match_loss, ordered_pairs, pose_loss, world_loss
 from fuser_train.se3 import random_rotation, se3_exp
 
 
@@ -85,3 +86,27 @@ def test_world_loss_gauge_invariant_and_minimal_at_gt():
     # Confidence weighting: low confidence down-weights the residual but pays -alpha log conf.
     low = world_loss(torch.from_numpy(np.hstack([noisy, np.full((len(Xg), 1), -6.0)])), sp_pos, sp_scan, tg, alpha=0.05)
     assert float(low["loss"]) > 0.05 * 5.9
+
+
+def test_match_loss_rewards_features_that_name_the_same_place():
+    rng, tg, P = _setup(4)
+    S = len(P)
+    # Every scan sees the same 30 world cells (1 m apart), each from its own frame.
+    cells = rng.permutation(np.stack(np.meshgrid(np.arange(5), np.arange(3), np.arange(2)), -1).reshape(-1, 3))
+    world = cells.astype(np.float64)
+    sp_scan = torch.from_numpy(np.repeat(np.arange(S), len(world)))
+    local = np.concatenate([(world - P[s, :3, 3]) @ P[s, :3, :3] for s in range(S)])  # R^T (X - t)
+    sp_pos = torch.from_numpy(local.astype(np.float32))
+    code = rng.normal(size=(len(world), 16))
+    same = torch.from_numpy(np.tile(code, (S, 1))).float().requires_grad_(True)  # a place -> one code
+    good = match_loss(same, sp_pos, sp_scan, tg)
+    bad = match_loss(torch.from_numpy(rng.normal(size=(S * len(world), 16))).float(), sp_pos, sp_scan, tg)
+    assert float(good["match_acc"]) == 1.0 and float(bad["match_acc"]) < 0.3
+    assert float(good["loss"]) < 0.5 * float(bad["loss"])
+    good["loss"].backward()
+    assert torch.isfinite(same.grad).all()
+    # One scan alone per sequence: no positives, a zero loss that still back-propagates.
+    lone = make_targets([P[:1], P[1:2]], [[np.zeros((5, 3), np.float32)]] * 2, [0, 1])
+    m = torch.tensor([0, 1]).repeat_interleave(len(world))
+    z = match_loss(same[: 2 * len(world)], sp_pos[: 2 * len(world)], m, lone)
+    assert float(z["loss"]) == 0.0

@@ -1,5 +1,6 @@
 """Training losses (DESIGN section 3 and 7): the reference-free pose loss over all ordered pairs
-i != j of every sequence and the gauge-aligned, confidence-weighted world-coordinate loss."""
+i != j of every sequence, the gauge-aligned, confidence-weighted world-coordinate loss and the
+superpoint matching loss (training aid 3: a contrastive loss on the cross-scan token features)."""
 from dataclasses import dataclass
 from typing import Dict
 
@@ -110,10 +111,54 @@ def world_loss(world: torch.Tensor, sp_pos: torch.Tensor, sp_scan: torch.Tensor,
     return {"loss": _per_seq_mean(per, seq, num_seqs), "world_l1": _per_seq_mean(res.detach(), seq, num_seqs)}
 
 
+def match_loss(feat: torch.Tensor, sp_pos: torch.Tensor, sp_scan: torch.Tensor, tg: Targets,
+               radius: float = 0.3, temperature: float = 0.1) -> Dict[str, torch.Tensor]:
+    """Multi-positive InfoNCE over the superpoint tokens of each sequence (DESIGN section 7, aid 3).
+
+    For a superpoint a of scan i, the candidates are the superpoints of the other scans of its
+    sequence; the positives are those whose GT world position lies within `radius` of a's. The loss
+    is -log(sum_pos exp(s/tau) / sum_all exp(s/tau)) with s the cosine similarity of the token
+    features, averaged over the superpoints that have a positive. It asks the cross-scan features
+    to say which cells of different scans are the same place, the signal a pose regressor trained
+    from scratch lacks. Also returns the top-1 match accuracy."""
+    f = F.normalize(feat, dim=-1)
+    Xg = (tg.rot[sp_scan] @ sp_pos.to(torch.float64).unsqueeze(-1)).squeeze(-1) + tg.t[sp_scan]
+    seq = tg.scan_seq[sp_scan]
+    num_seqs = int(tg.scan_seq.max()) + 1
+    losses, hits, count = [], 0, 0
+    for b in range(num_seqs):
+        m = torch.nonzero(seq == b).squeeze(1)
+        if m.numel() < 2:
+            continue
+        scan = sp_scan[m]
+        other = scan[:, None] != scan[None, :]
+        pos = (torch.cdist(Xg[m], Xg[m]) < radius) & other
+        has = pos.any(1)
+        if not bool(has.any()):
+            continue
+        logits = (f[m] @ f[m].T) / temperature
+        logits = logits.masked_fill(~other, float("-inf"))
+        lse_all = torch.logsumexp(logits, 1)
+        lse_pos = torch.logsumexp(logits.masked_fill(~pos, float("-inf")), 1)
+        losses.append((lse_all - lse_pos)[has])
+        best = logits.argmax(1)
+        hits += int(pos[torch.arange(m.numel(), device=m.device), best][has].sum())
+        count += int(has.sum())
+    if not losses:
+        zero = feat.sum() * 0.0
+        return {"loss": zero, "match_acc": zero.detach()}
+    return {"loss": torch.cat(losses).mean(), "match_acc": torch.tensor(hits / max(count, 1))}
+
+
 def total_loss(out: Dict[str, torch.Tensor], tg: Targets, world_weight: float = 0.3,
-               world_alpha: float = 0.05) -> Dict[str, torch.Tensor]:
+               world_alpha: float = 0.05, match_weight: float = 0.0) -> Dict[str, torch.Tensor]:
     parts = pose_loss(out["rot"], out["t"], tg)
     total = parts["loss"]
+    if match_weight > 0 and "match_feat" in out:
+        mm = match_loss(out["match_feat"], out["sp_pos"], out["sp_scan"], tg)
+        parts["match"] = mm["loss"]
+        parts["match_acc"] = mm["match_acc"]
+        total = total + match_weight * mm["loss"]
     if world_weight > 0 and "world" in out:
         w = world_loss(out["world"], out["sp_pos"], out["sp_scan"], tg, world_alpha)
         parts["world"] = w["loss"]

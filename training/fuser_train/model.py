@@ -331,6 +331,9 @@ class Fuser(nn.Module):
         g, t, m9 = self.pose_head(h, intra, token_scan, is_sp, sp_count)
         out = {"rot": rotation_from_9d(m9), "t": t, "m9": m9,
                "sp_pos": sp_pos, "sp_scan": sp_scan, "sp_count": sp_count}
+        # Superpoint features after the last cross-scan block, for the training-only matching loss.
+        last_cross = outs[-1] if (len(outs) - 1) % 2 == 1 else outs[-2]
+        out["match_feat"] = last_cross.index_select(0, sp_tok)
         if self.world_head is not None:
             out["world"] = self.world_head(h.index_select(0, sp_tok))
         if want_trace:

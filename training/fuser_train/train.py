@@ -60,6 +60,8 @@ def build_parser():
     ap.add_argument("--ls-init", type=float, default=0.1, help="LayerScale init (pi3 uses 0.01)")
     ap.add_argument("--world-weight", type=float, default=0.3, help="weight of the world-head loss (0 = off)")
     ap.add_argument("--world-alpha", type=float, default=0.05, help="confidence regulariser alpha")
+    ap.add_argument("--match-weight", type=float, default=0.0,
+                    help="weight of the superpoint matching loss on the cross-scan features (0 = off)")
     ap.add_argument("--aug-scan-rot", type=float, default=20.0, help="per-scan random rotation, max degrees")
     ap.add_argument("--aug-scan-trans", type=float, default=0.5, help="per-scan random translation, metres")
     ap.add_argument("--no-aug", action="store_true")
@@ -175,7 +177,7 @@ def train(args, generator=None, log=print):
             g["lr"] = lr
         model.train()
         out = model(batch)
-        parts = total_loss(out, tg, args.world_weight, args.world_alpha)
+        parts = total_loss(out, tg, args.world_weight, args.world_alpha, args.match_weight)
         opt.zero_grad(set_to_none=True)
         parts["loss"].backward()
         gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), args.clip if args.clip > 0 else float("inf"))
@@ -193,7 +195,8 @@ def train(args, generator=None, log=print):
             log_f.write(json.dumps(rec) + "\n"); log_f.flush()
             log(f"step {step} loss {last['loss']:.4f} (ema {ema:.4f}) rot {last['rot_deg']:.1f} deg "
                 f"trans {last['trans']:.3f} world {last.get('world_l1', float('nan')):.3f} "
-                f"gnorm {float(gnorm):.3f} lr {lr:.2e} {dt:.2f} s/step (data {t_data:.2f})")
+                + (f"match {last['match']:.3f} (top-1 {100 * last['match_acc']:.0f}%) " if "match" in last else "")
+                + f"gnorm {float(gnorm):.3f} lr {lr:.2e} {dt:.2f} s/step (data {t_data:.2f})")
         if args.val_every > 0 and step % args.val_every == 0:
             val = validator.run(model, dev)
             log_f.write(json.dumps({"step": step, "val": val}) + "\n"); log_f.flush()

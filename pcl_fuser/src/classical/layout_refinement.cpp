@@ -9,6 +9,7 @@
 #include "pcl_fuser/classical/pose_graph.hpp"
 #include "pcl_fuser/classical/preprocess.hpp"
 #include "pcl_fuser/classical/synchronization.hpp"
+#include "pcl_fuser/core/error.hpp"
 #include "pcl_fuser/core/pair_selection.hpp"
 #include "pcl_fuser/core/se3.hpp"
 
@@ -44,10 +45,34 @@ std::vector<int> accepted_components(const AlignResult& r, int n) {
   return connected_components(n, accepted);
 }
 
+/// The layout placed most scans where no ICP edge holds: registering the rest against it would
+/// trust it where it is wrong, so the classical sparse graph (FPFH descriptors pick the pairs)
+/// registers every scan.
+AlignResult register_sparse_instead(const std::vector<Cloud>& scans, const AlignResult& layout_pass, int tied,
+                                    const LayoutRefineOptions& options) {
+  ClassicalOptions co;
+  co.graph = "sparse";
+  co.voxel = options.voxel;
+  co.threads = options.threads;
+  co.reference = options.reference;
+  co.seed = options.seed;
+  co.progress = options.progress;
+  AlignResult r = register_classical(scans, co);
+  r.num_pair_registrations += layout_pass.num_pair_registrations;
+  r.warnings.insert(r.warnings.begin(), "ICP from the predicted layout tied only " + std::to_string(tied) + " of " +
+                                            std::to_string(scans.size()) +
+                                            " scans to the reference: layout judged unreliable, "
+                                            "registered with classical-sparse instead");
+  return r;
+}
+
 }  // namespace
 
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options) {
+  if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
+    throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
+                       std::to_string(options.min_tied_fraction));
   PairSelectionOptions po;
   po.voxel = options.overlap_voxel;
   po.neighbors = options.neighbors;
@@ -62,6 +87,8 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   const std::vector<int> label = accepted_components(r, n);
   std::vector<bool> ok(n);
   for (int v = 0; v < n; ++v) ok[v] = r.registered[v] && label[v] == label[options.reference];
+  const int tied = static_cast<int>(std::count(ok.begin(), ok.end(), true));
+  if (tied < options.min_tied_fraction * n) return register_sparse_instead(scans, r, tied, options);
   if (options.fallback_candidates <= 0 || std::all_of(ok.begin(), ok.end(), [](bool b) { return b; })) return r;
 
   // Some scans are not tied to the reference by any ICP edge: the layout put them in the wrong

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
@@ -121,6 +122,9 @@ std::vector<Eigen::Vector3d> centre_far_scans(std::vector<Cloud>& scans, std::ve
 
 /// Warnings for scans far outside the FUSER models' training range.
 void warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warnings) {
+  std::string which;
+  double lo_extent = 0.0, hi_extent = 0.0;
+  int count = 0;
   for (std::size_t i = 0; i < scans.size(); ++i) {
     Eigen::Vector3f lo = scans[i][0], hi = scans[i][0];
     for (const auto& p : scans[i]) {
@@ -128,12 +132,20 @@ void warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warni
       hi = hi.cwiseMax(p);
     }
     const double extent = (hi - lo).norm();
-    if (extent < kFuserMinExtent || extent > kFuserMaxExtent)
-      warnings.push_back("scan " + std::to_string(i) + ": extent " + std::to_string(extent) +
-                         " m (bounding-box diagonal) is far outside the FUSER models' training range (" +
-                         std::to_string(kFuserMinExtent) + " to " + std::to_string(kFuserMaxExtent) +
-                         " m, indoor scans); expect poor poses, or use a classical method or rescale the data");
+    if (extent >= kFuserMinExtent && extent <= kFuserMaxExtent) continue;
+    which += (count ? " " : "") + std::to_string(i);
+    lo_extent = count ? std::min(lo_extent, extent) : extent;
+    hi_extent = count ? std::max(hi_extent, extent) : extent;
+    ++count;
   }
+  if (count == 0) return;
+  char range[96];
+  std::snprintf(range, sizeof range, "%.3g to %.3g m", lo_extent, hi_extent);
+  char trained[64];
+  std::snprintf(trained, sizeof trained, "%.3g to %.3g m", kFuserMinExtent, kFuserMaxExtent);
+  warnings.push_back(std::string(count == 1 ? "scan " : "scans ") + which + ": extent (bounding-box diagonal) " +
+                     range + ", far outside the FUSER models' training range (" + trained +
+                     ", indoor scans); expect poor poses, or use a classical method or rescale the data");
 }
 
 /// Edges and per-scan fitness of a layout without correspondences (fuser, fuser-df): pairs whose
@@ -238,12 +250,25 @@ struct MultiviewRegistration::Impl {
       for (auto& c : input) c = voxel_downsample(c, options.voxel);
     const engine::FuserOutput out = prior->predict(input);
     PoseList poses = out.poses;
-    for (std::size_t i = 0; i < out.num_superpoints.size(); ++i)
-      if (out.num_superpoints[i] < kFuserMinSuperpoints)
-        r.warnings.push_back("scan " + std::to_string(i) + ": only " + std::to_string(out.num_superpoints[i]) +
-                             " superpoints at the model's voxel size (" + std::to_string(prior->config().voxel) +
-                             " m); the scan is too small or too sparse for FUSER (fewer than " +
-                             std::to_string(kFuserMinSuperpoints) + ")");
+    std::string sparse_scans;
+    int fewest = 0, most = 0, count = 0;
+    for (std::size_t i = 0; i < out.num_superpoints.size(); ++i) {
+      const int k = static_cast<int>(out.num_superpoints[i]);
+      if (k >= kFuserMinSuperpoints) continue;
+      sparse_scans += (count ? " " : "") + std::to_string(i);
+      fewest = count ? std::min(fewest, k) : k;
+      most = count ? std::max(most, k) : k;
+      ++count;
+    }
+    if (count > 0) {
+      char voxel[32];
+      std::snprintf(voxel, sizeof voxel, "%.3g", prior->config().voxel);
+      r.warnings.push_back(std::string(count == 1 ? "scan " : "scans ") + sparse_scans + ": only " +
+                           std::to_string(fewest) + (most > fewest ? "-" + std::to_string(most) : std::string()) +
+                           " superpoints at the model's voxel size (" + voxel +
+                           " m); too small or too sparse for FUSER (fewer than " +
+                           std::to_string(kFuserMinSuperpoints) + ")");
+    }
     if (options.progress) options.progress("fuser", 1.0);
     if (options.method == "fuser-df" || (options.method == "fuser+icp" && !options.surrogate.empty())) {
       auto surrogate = model(options.surrogate, "surrogate");

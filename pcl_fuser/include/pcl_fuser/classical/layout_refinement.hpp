@@ -27,13 +27,18 @@ struct LayoutRefineOptions {
   /// by layout overlap); 0 = off (keep the layout pose and warn).
   int fallback_candidates = 4;
   double fallback_min_score = 0.2;           ///< overlap score a fallback edge needs
+  /// If ICP from the layout ties fewer than this fraction of the scans to the reference, the
+  /// layout is judged unreliable (a weak prior, or scans unlike its training data) and the scans
+  /// are registered by the classical sparse pipeline instead (reported in warnings); 0 = never.
+  double min_tied_fraction = 0.5;
   std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
   ProgressCallback progress;
 };
 
 /// Refines `layout` (scan -> world, any gauge). Scans whose candidate edges all fail go through the
-/// fallback; if that fails too they keep their layout pose (reported in warnings).
-/// result.num_pair_registrations = ICP pairs + fallback RANSAC pairs.
+/// fallback; if that fails too they keep their layout pose (reported in warnings). A layout that
+/// ICP cannot tie together at all (see min_tied_fraction) hands over to classical-sparse.
+/// result.num_pair_registrations = ICP pairs + fallback RANSAC pairs (+ the sparse graph's pairs).
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options);
 

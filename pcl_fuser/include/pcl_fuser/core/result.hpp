@@ -26,7 +26,7 @@ struct PairEdge {
 };
 
 struct AlignOptions {
-  std::string method = "fuser";  ///< fuser, fuser-df, fuser+icp, classical-full, classical-sparse
+  std::string method = "fuser+icp";  ///< fuser+icp (default), fuser, fuser-df, classical-full, classical-sparse
   std::string model;             ///< prior weights; empty = the shipped default
   std::string surrogate;         ///< FUSER-DF surrogate weights; empty = the shipped default
   int reference = 0;             ///< gauge: output poses satisfy T_reference = I
