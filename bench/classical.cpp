@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
       .option("threads", "N", "threads (default: all cores)")
       .option("seed", "S", "RANSAC seed")
       .option("neighbors", "K", "sparse-graph neighbours per scan (0 = automatic)")
-      .option("joint-min-score", "S", "joint ICP: weaker accepted edges only where needed for connectivity")
+      .option("joint-neighbors", "K", "joint ICP: each scan's K best accepted edges + a spanning tree (0 = all)")
       .flag("pairs", "print every edge with its error against the ground truth")
       .flag("pairwise", "diagnostics: register every pair on its own, with stage times")
       .option("out", "PREFIX", "write poses to PREFIX.<set>.<graph>.txt")
@@ -83,7 +83,7 @@ int main(int argc, char** argv) {
   opt.threads = static_cast<int>(args.get_int_or("threads", opt.threads));
   opt.seed = static_cast<std::uint64_t>(args.get_int_or("seed", static_cast<long long>(opt.seed)));
   opt.sparse_neighbors = static_cast<int>(args.get_int_or("neighbors", opt.sparse_neighbors));
-  opt.joint_min_score = args.get_double_or("joint-min-score", opt.joint_min_score);
+  opt.joint_neighbors = static_cast<int>(args.has("joint-neighbors") ? args.get_int("joint-neighbors") : opt.joint_neighbors);
   const bool show_pairs = args.has("pairs"), pairwise_only = args.has("pairwise");
   const std::string out = args.get_or("out", "");
   for (const auto& n : args.get_all("synthetic")) folders.push_back("synthetic:" + n);

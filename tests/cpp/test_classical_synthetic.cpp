@@ -159,6 +159,9 @@ TEST(ClassicalSynthetic, BadInputIsRejectedClearly) {
   opt.graph = "sparse";
   opt.sparse_neighbors = -1;
   EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
+  opt.sparse_neighbors = 0;
+  opt.joint_neighbors = -2;
+  EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
 }
 
 TEST(ClassicalSynthetic, AutoVoxelScalesWithTheScene) {

@@ -173,15 +173,15 @@ void global_fallback(const std::vector<Cloud>& scans, std::vector<PairResult>& r
 
 namespace {
 
-/// The pairs of the joint ICP: accepted edges with an overlap score >= min_score, plus the best
-/// weaker ones where they are needed to keep the accepted graph's connectivity (Kruskal order).
+/// The pairs of the joint ICP: every scan's `neighbors` best-scoring accepted edges plus a maximum
+/// spanning tree of the accepted graph (so its connectivity is kept); neighbors <= 0 = all accepted.
 std::vector<std::pair<int, int>> joint_pairs(int n, const std::vector<PairResult>& pairs,
-                                             const std::vector<bool>& accepted, double min_score) {
+                                             const std::vector<bool>& accepted, int neighbors) {
   std::vector<std::size_t> order;
   for (std::size_t k = 0; k < pairs.size(); ++k)
     if (accepted[k]) order.push_back(k);
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return pairs[a].score > pairs[b].score; });
-  std::vector<int> parent(n);
+  std::vector<int> parent(n), degree(n, 0);
   for (int v = 0; v < n; ++v) parent[v] = v;
   auto root = [&](int x) {
     while (parent[x] != x) x = parent[x] = parent[parent[x]];
@@ -189,16 +189,19 @@ std::vector<std::pair<int, int>> joint_pairs(int n, const std::vector<PairResult
   };
   std::vector<std::pair<int, int>> out;
   for (std::size_t k : order) {
-    const int a = root(pairs[k].i), b = root(pairs[k].j);
-    if (pairs[k].score < min_score && a == b) continue;
+    const int i = pairs[k].i, j = pairs[k].j;
+    const int a = root(i), b = root(j);
+    const bool wanted = neighbors <= 0 || degree[i] < neighbors || degree[j] < neighbors;
+    if (!wanted && a == b) continue;
     parent[a] = b;
-    out.emplace_back(pairs[k].i, pairs[k].j);
+    ++degree[i];
+    ++degree[j];
+    out.emplace_back(i, j);
   }
   std::sort(out.begin(), out.end());
   return out;
 }
 
-/// Final joint point-to-plane refinement over the accepted pairs, then the gauge fix.
 void joint_refine(const std::vector<ScanFeatures>& feats, const std::vector<std::pair<int, int>>& pairs,
                   double voxel, double start_voxels, int iterations, int reference, int threads, const ProgressCallback& progress,
                   PoseList& poses) {
@@ -224,8 +227,9 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   if (opt.graph != "full" && opt.graph != "pruned" && opt.graph != "sparse")
     throw InvalidInput("unknown pose graph '" + opt.graph + "' (expected full, pruned or sparse)");
   parse_robust_loss(opt.robust_loss);
-  if (!(opt.joint_min_score >= 0.0))
-    throw InvalidInput("joint_min_score must be >= 0, got " + std::to_string(opt.joint_min_score));
+  if (opt.joint_neighbors < 0)
+    throw InvalidInput("joint_neighbors must be >= 0 (0 = every accepted edge), got " +
+                       std::to_string(opt.joint_neighbors));
   const int n = static_cast<int>(scans.size());
   const double voxel = opt.voxel > 0 ? opt.voxel : auto_voxel(scans);
   if (opt.progress) opt.progress("preprocess", 0.0);
@@ -268,7 +272,7 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   std::vector<bool> accepted(graph.pairs.size(), false);
   for (std::size_t e = 0; e < rel.size(); ++e)
     if (sync.edge_accepted[e]) accepted[rel_pair[e]] = true;
-  const auto mv_pairs = joint_pairs(n, graph.pairs, accepted, opt.joint_min_score);
+  const auto mv_pairs = joint_pairs(n, graph.pairs, accepted, opt.joint_neighbors);
   if (opt.progress) opt.progress("synchronize", 1.0);
   joint_refine(feats, mv_pairs, voxel, 3.0, opt.multiview_icp_iterations, opt.reference, opt.threads, opt.progress,
                out.poses);

@@ -32,7 +32,7 @@ struct ClassicalOptions {
   std::string robust_loss = "cauchy";  ///< synchronisation IRLS kernel: l2 | huber | l1 | cauchy
   int ransac_iterations = 100000;
   int multiview_icp_iterations = 12;   ///< 0 = skip the joint refinement
-  double joint_min_score = 0.0;   ///< joint refinement: weaker accepted edges only where needed for connectivity
+  int joint_neighbors = 0;        ///< joint refinement: each scan's k best accepted edges + a spanning tree; 0 = all
   ProgressCallback progress;
 };
 

@@ -1,0 +1,45 @@
+#!/usr/bin/python3
+"""Prints the README's benchmark table (RR % / median RE deg / median TE cm / CPU s (#pairs)) from
+one or more bench/run summary.json files; a later file's runs replace an earlier one's.
+  bench/readme_table.py bench/results/<run>/summary.json [more summary.json ...]"""
+import json
+import sys
+
+TITLES = {"3dmatch_redkitchen_frag6": "redkitchen fragments", "3dmatch_toolbox_rgbd_clip10": "clip10 frames",
+          "stanford_bunny": "Stanford bunny", "rgbd_every2": "clip10 raw every 2nd"}
+
+
+def cell(run):
+    if run["status"] != "ok":
+        return run["status"]
+    a = run["metrics"]["all"]
+    s = f"{a['rr']:.0f} / {a['median_re_deg']:.2f} / {100 * a['median_te_m']:.2f}"
+    if run["method"] == "identity":
+        return s + " / -"
+    s += f" / {run['cpu_s']:.1f} ({run['num_pair_registrations']})"
+    return s + ("" if run.get("accuracy_valid", True) else " (untrained)")
+
+
+def main(paths):
+    runs, datasets, methods = {}, [], []
+    for p in paths:
+        for r in json.load(open(p))["runs"]:
+            if r["dataset"].startswith("scaling"):
+                continue
+            runs[(r["dataset"], r["method"])] = r
+            if r["dataset"] not in datasets:
+                datasets.append(r["dataset"])
+            if r["method"] not in methods:
+                methods.append(r["method"])
+    n = {d: next(r["num_scans"] for (dd, _), r in runs.items() if dd == d) for d in datasets}
+    head = [f"{TITLES.get(d, d.replace('synth_', 'synthetic ').split(' ')[0])} ({n[d]})" for d in datasets]
+    print("| method | " + " | ".join(head) + " |")
+    print("|---" * (len(datasets) + 1) + "|")
+    for m in methods:
+        print(f"| {m} | " + " | ".join(cell(runs[(d, m)]) if (d, m) in runs else "-" for d in datasets) + " |")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        sys.exit(__doc__)
+    main(sys.argv[1:])
