@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Prints the README's benchmark table (RR % / median RE deg / median TE cm / CPU s (#pairs)) from
-one or more bench/run summary.json files; a later file's runs replace an earlier one's.
-  bench/readme_table.py bench/results/<run>/summary.json [more summary.json ...]"""
+one or more bench/run summary.json files; a later file's runs replace an earlier one's (except
+where the later run was skipped or failed).
+  bench/readme_table.py [--datasets a,b,...] bench/results/<run>/summary.json [more summary.json ...]"""
 import json
 import sys
 
@@ -20,13 +21,19 @@ def cell(run):
     return s + ("" if run.get("accuracy_valid", True) else " (untrained)")
 
 
-def main(paths):
+def main(argv):
+    only = None
+    if argv[:1] == ["--datasets"]:
+        only, argv = argv[1].split(","), argv[2:]
+    paths = argv
     runs, datasets, methods = {}, [], []
     for p in paths:
         for r in json.load(open(p))["runs"]:
-            if r["dataset"].startswith("scaling"):
+            if r["dataset"].startswith("scaling") or (only and r["dataset"] not in only):
                 continue
-            runs[(r["dataset"], r["method"])] = r
+            key = (r["dataset"], r["method"])
+            if r["status"] == "ok" or key not in runs:  # a later skip keeps an earlier result
+                runs[key] = r
             if r["dataset"] not in datasets:
                 datasets.append(r["dataset"])
             if r["method"] not in methods:
@@ -40,6 +47,6 @@ def main(paths):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2:
+    if len(sys.argv) < 2 or sys.argv[1:2] == ["--datasets"] and len(sys.argv) < 4:
         sys.exit(__doc__)
     main(sys.argv[1:])
