@@ -1,4 +1,4 @@
-"""C++ engine vs PyTorch model, tensor by tensor (skipped when the C++ tools are not built)."""
+"""C++ engine vs PyTorch model, tensor by tensor, and the whole FUSER-DF chain (skipped when the C++ tools are not built)."""
 import subprocess
 
 import numpy as np
@@ -60,3 +60,43 @@ def test_parity_pytorch_exported_weights(tmp_path, plys):
     w = str(tmp_path / "w.safetensors")
     save_model(m.eval(), w)
     _check(w, plys)
+
+
+def _read_pose_txt(path):
+    rows = [l.split() for l in open(path) if l.strip() and not l.startswith("#")]
+    return np.stack([np.array(r[1:17], dtype=np.float64).reshape(4, 4) for r in rows])
+
+
+@pytest.mark.parametrize("steps", [3, 10])
+def test_fuser_df_cpp_matches_pytorch(tmp_path, plys, steps):
+    """The whole FUSER-DF chain (prior pass, re-voxelised moved scans, surrogate passes, gauge
+    removal, tangent mixing) on the same tiny weights: fuser_align against fuser_train.diffusion."""
+    from fuser_train.diffusion import model_denoiser, refine
+    from fuser_train.export import load_model
+    from fuser_train.ply_io import read_ply_xyz
+    from fuser_train.se3 import se3_inv
+    from fuser_train.validate import predict_sequence
+
+    paths = {}
+    for role, seed in (("prior", 3), ("surrogate", 4)):
+        torch.manual_seed(seed)
+        paths[role] = str(tmp_path / f"{role}.safetensors")
+        save_model(Fuser(ModelConfig.tiny(), ls_init=0.5), paths[role], role=role)
+    out = tmp_path / "poses.txt"
+    subprocess.run([str(BIN / "fuser_align"), "--method", "fuser-df", "--model", paths["prior"], "--surrogate",
+                    paths["surrogate"], "--steps", str(steps), "--threads", "1", "--quiet", "--out", str(out), *plys],
+                   check=True, capture_output=True, timeout=300)
+    cpp = _read_pose_txt(out)
+
+    clouds = [read_ply_xyz(p) for p in plys]
+    clouds = [c[np.isfinite(c).all(1)] for c in clouds]
+    prior_model, _ = load_model(paths["prior"])
+    surrogate, _ = load_model(paths["surrogate"])
+    with torch.no_grad():
+        prior = predict_sequence(prior_model, clouds)["pose"]
+        refined = refine(clouds, prior, model_denoiser(surrogate), steps=steps)
+    py = np.stack([se3_inv(refined[0]) @ T for T in refined])
+    assert np.abs(cpp - py).max() < 1e-4, np.abs(cpp - py).max()
+    # ... and the chain moved the poses: this is not the prior passed through.
+    prior0 = np.stack([se3_inv(prior[0]) @ T for T in prior])
+    assert np.abs(py - prior0).max() > 1e-3
