@@ -45,6 +45,23 @@ def refine_with_surrogate(clouds, prior_poses, surrogate):
     return diffusion.refine(clouds, prior_poses, denoiser)
 
 
+def mean_over_sequences(report):
+    """Per source and subset, the mean over sequences of each metric (pairs and failed_pairs summed)."""
+    out = {}
+    for entry in report.values():
+        for src, m in entry.items():
+            for subset, v in m.items():
+                out.setdefault(src, {}).setdefault(subset, []).append(v)
+    mean = {}
+    for src, subsets in out.items():
+        mean[src] = {}
+        for subset, vals in subsets.items():
+            keys = set().union(*vals)
+            mean[src][subset] = {k: (sum(v.get(k, 0) for v in vals) if k in ("pairs", "failed_pairs")
+                                     else float(np.mean([v[k] for v in vals if k in v]))) for k in sorted(keys)}
+    return mean
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", required=True)
@@ -72,10 +89,14 @@ def main(argv=None):
         pred = predict_sequence(model, seq.clouds)
         ov = overlap_matrix(seq, radius=a.overlap_radius)
         entry = {src: registration_metrics(list(p), seq.poses, ov) for src, p in pred.items()}
+        # The identity-pose baseline, so that an easy set is seen to be easy.
+        entry["identity"] = registration_metrics([np.eye(4)] * len(seq.clouds), seq.poses, ov)
         if surrogate is not None:
             entry["fuser_df"] = registration_metrics(list(refine_with_surrogate(seq.clouds, pred["pose"], surrogate)),
                                                      seq.poses, ov)
         report[name] = entry
+    if len(report) > 1:
+        report["mean"] = mean_over_sequences(report)
     if a.json:
         print(json.dumps(report, indent=1))
         return
