@@ -49,16 +49,23 @@ struct Case {
   double max_med_re;  ///< required median RE (deg)
 };
 
-class ClassicalReal : public ::testing::TestWithParam<Case> {};
+/// Loads the shared data set of the case (skipped where CI has no copy of it).
+class ClassicalReal : public ::testing::TestWithParam<Case> {
+ protected:
+  void SetUp() override {
+    const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/" + GetParam().name;
+    if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+    seq = load_scan_folder(dir);
+    gt = load_ground_truth(dir, seq.names);
+  }
+  ScanSequence seq;
+  PoseList gt;
+};
 
 }  // namespace
 
 TEST_P(ClassicalReal, BeatsIdentityWithHighRecall) {
   const Case c = GetParam();
-  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/" + c.name;
-  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
-  const ScanSequence seq = load_scan_folder(dir);
-  const PoseList gt = load_ground_truth(dir, seq.names);
   classical::ClassicalOptions opt;
   const AlignResult r = classical::register_classical(seq.clouds, opt);
   const PairStats s = pair_stats(r.poses, gt, c.rr_te);
@@ -77,10 +84,6 @@ TEST_P(ClassicalReal, BeatsIdentityWithHighRecall) {
 
 TEST_P(ClassicalReal, SparseGraphNeedsAThirdOfThePairs) {
   const Case c = GetParam();
-  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/" + c.name;
-  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
-  const ScanSequence seq = load_scan_folder(dir);
-  const PoseList gt = load_ground_truth(dir, seq.names);
   classical::ClassicalOptions opt;
   opt.graph = "sparse";
   const AlignResult r = classical::register_classical(seq.clouds, opt);
