@@ -66,6 +66,7 @@ int main(int argc, char** argv) {
       .option("threads", "N", "threads (default: all cores)")
       .option("seed", "S", "RANSAC seed")
       .option("neighbors", "K", "sparse-graph neighbours per scan (0 = automatic)")
+      .option("sequence-edges", "E", "sparse graph: consecutive pairs too (-1 auto, 0 off, 1 on)")
       .option("joint-neighbors", "K", "joint ICP: each scan's K best accepted edges + a spanning tree (0 = all)")
       .flag("pairs", "print every edge with its error against the ground truth")
       .flag("pairwise", "diagnostics: register every pair on its own, with stage times")
@@ -83,6 +84,7 @@ int main(int argc, char** argv) {
   opt.threads = static_cast<int>(args.get_int_or("threads", opt.threads));
   opt.seed = static_cast<std::uint64_t>(args.get_int_or("seed", static_cast<long long>(opt.seed)));
   opt.sparse_neighbors = static_cast<int>(args.get_int_or("neighbors", opt.sparse_neighbors));
+  opt.sequence_edges = static_cast<int>(args.has("sequence-edges") ? args.get_int("sequence-edges") : opt.sequence_edges);
   opt.joint_neighbors = static_cast<int>(args.has("joint-neighbors") ? args.get_int("joint-neighbors") : opt.joint_neighbors);
   const bool show_pairs = args.has("pairs"), pairwise_only = args.has("pairwise");
   const std::string out = args.get_or("out", "");

@@ -3,9 +3,11 @@
 
 #include <Eigen/Eigenvalues>
 #include <random>
+#include <set>
 
 #include "classical_test_util.hpp"
 #include "pcl_fuser/classical/classical_pipeline.hpp"
+#include "pcl_fuser/classical/pose_graph.hpp"
 #include "pcl_fuser/classical/preprocess.hpp"
 #include "pcl_fuser/core/error.hpp"
 
@@ -162,6 +164,32 @@ TEST(ClassicalSynthetic, BadInputIsRejectedClearly) {
   opt.sparse_neighbors = 0;
   opt.joint_neighbors = -2;
   EXPECT_THROW(register_classical({room(), room()}, opt), InvalidInput);
+}
+
+TEST(ClassicalSynthetic, SparseGraphTriesConsecutivePairsOfASequence) {
+  const auto s = make_scans(room(), 5, 4);
+  PreprocessOptions pre;
+  pre.voxel = kVoxel;
+  const auto feats = preprocess_scans(s.scans, pre);
+  PairwiseOptions pw;
+  pw.voxel = kVoxel;
+  auto tried = [&](int sequence_edges) {
+    GraphOptions go;
+    go.graph = "sparse";
+    go.sparse_neighbors = 1;
+    go.sequence_edges = sequence_edges;
+    std::set<std::pair<int, int>> out;
+    for (const auto& p : build_pose_graph(feats, pw, go).pairs) out.insert({p.i, p.j});
+    return out;
+  };
+  const auto on = tried(1), off = tried(0), automatic = tried(-1);
+  for (int i = 0; i + 1 < 5; ++i) EXPECT_TRUE(on.count({i, i + 1})) << i;
+  for (const auto& p : descriptor_neighbour_pairs(feats, 1)) EXPECT_TRUE(on.count(p));  // added to them
+  EXPECT_EQ(automatic, off);                           // below kSequenceEdgesFromScans scans: off
+  GraphOptions bad;
+  bad.graph = "sparse";
+  bad.sequence_edges = 2;
+  EXPECT_THROW(build_pose_graph(feats, pw, bad), InvalidInput);
 }
 
 TEST(ClassicalSynthetic, AutoVoxelScalesWithTheScene) {

@@ -107,6 +107,9 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
     throw InvalidInput("unknown pose graph '" + opt.graph + "' (expected full, pruned or sparse)");
   if (opt.sparse_neighbors < 0)
     throw InvalidInput("sparse_neighbors must be >= 0 (0 = automatic), got " + std::to_string(opt.sparse_neighbors));
+  if (opt.sequence_edges < -1 || opt.sequence_edges > 1)
+    throw InvalidInput("sequence_edges must be -1 (automatic), 0 (off) or 1 (on), got " +
+                       std::to_string(opt.sequence_edges));
   PoseGraph g;
   const double keep = opt.graph == "pruned" ? std::max(opt.min_score, opt.prune_score) : opt.min_score;
   auto usable = [&](const PairResult& p) { return p.valid && p.score >= keep; };
@@ -117,6 +120,11 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
     const std::size_t budget = std::size_t(n) * (n - 1) / 2;
     const int k = opt.sparse_neighbors > 0 ? opt.sparse_neighbors : (n < 8 ? 1 : 2);
     auto candidates = descriptor_neighbour_pairs(scans, k);
+    if (opt.sequence_edges == 1 || (opt.sequence_edges < 0 && n >= kSequenceEdgesFromScans)) {
+      std::set<std::pair<int, int>> c(candidates.begin(), candidates.end());
+      for (int i = 0; i + 1 < n; ++i) c.insert({i, i + 1});
+      candidates.assign(c.begin(), c.end());
+    }
     std::set<std::pair<int, int>> tried;
     std::vector<std::vector<double>> D(n, std::vector<double>(n, 0.0));
     for (int i = 0; i < n; ++i)

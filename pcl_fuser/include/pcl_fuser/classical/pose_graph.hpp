@@ -14,11 +14,20 @@
 
 namespace pcl_fuser::classical {
 
+/// From this many scans the sparse graph adds the consecutive pairs by default (GraphOptions).
+constexpr int kSequenceEdgesFromScans = 16;
+
 struct GraphOptions {
   std::string graph = "full";  ///< full | pruned | sparse
   /// sparse: k most similar scans per scan (plus a spanning tree). 0 = auto: 1 below 8 scans,
   /// where two neighbours per scan already make half the complete graph, else 2.
   int sparse_neighbors = 0;
+  /// sparse: also register every consecutive pair (i, i+1). Scans given in capture order (RGB-D
+  /// and lidar sequences, turntables) overlap with their successor, which a global descriptor
+  /// misses in multi-room scenes; for unordered input the extra pairs fail and are dropped.
+  /// -1 = automatic (on from kSequenceEdgesFromScans scans, where the sparse graph's budget of a
+  /// third of all pairs leaves room for them), 0 = off, 1 = on.
+  int sequence_edges = -1;
   double min_score = 0.08;     ///< edges below never reach the synchronisation (any graph)
   double prune_score = 0.2;    ///< pruned: edges below this are dropped
   double good_score = 0.2;     ///< sparse: an edge this good counts as verified for connectivity
