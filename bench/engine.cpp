@@ -191,7 +191,7 @@ int main(int argc, char** argv) {
     args.option("configs", "LIST", "configs", "small,large")
         .option("scans", "LIST", "scan counts for small", "10,30,60,100,200")
         .option("large-scans", "LIST", "scan counts for large", "10")
-        .option("data", "DIR", "real scans to cycle to N (default: synthetic depth frames)", "")
+        .option("data", "DIR", "real scans to cycle to N (default: synthetic depth frames)")
         .option("points-min", "N", "points per scan, min", "20000")
         .option("points-max", "N", "points per scan, max", "60000")
         .option("threads", "N", "threads (0 = all cores)", "2")
@@ -202,7 +202,8 @@ int main(int argc, char** argv) {
     const int pmax = static_cast<int>(args.get_int("points-max"));
     const unsigned seed = static_cast<unsigned>(args.get_int("seed"));
     std::vector<Cloud> real;
-    if (!args.get("data").empty()) real = load_scan_folder(args.get("data")).clouds;
+    const std::string data = args.get_or("data", "");
+    if (!data.empty()) real = load_scan_folder(data).clouds;
     // The parent never starts OpenMP (fork after OpenMP is unsafe); the peak comes from a child.
     int pipefd[2];
     if (pipe(pipefd) != 0) throw std::runtime_error("pipe failed");
@@ -215,7 +216,7 @@ int main(int argc, char** argv) {
     const double peak = peaks[0];
     std::printf("threads %d, measured fp32 GEMM peak %.1f GFLOP/s (engine kernel %s; Eigen as compiled: %.1f); scans: %s\n",
                 threads, peak, gemm_kernel_name(), peaks[1],
-                real.empty() ? "synthetic depth frames" : ("cycled from " + args.get("data")).c_str());
+                real.empty() ? "synthetic depth frames" : ("cycled from " + data).c_str());
     std::stringstream cs(args.get("configs"));
     std::string config;
     int failures = 0;
