@@ -120,11 +120,23 @@ std::vector<Eigen::Vector3d> centre_far_scans(std::vector<Cloud>& scans, std::ve
   return offsets;
 }
 
+/// The scans one warning is about, with the range of the value that triggered it.
+struct FlaggedScans {
+  std::string which;
+  double lo = 0.0, hi = 0.0;
+  int count = 0;
+  void add(std::size_t scan, double value) {
+    which += (count ? " " : "") + std::to_string(scan);
+    lo = count ? std::min(lo, value) : value;
+    hi = count ? std::max(hi, value) : value;
+    ++count;
+  }
+  std::string subject() const { return (count == 1 ? "scan " : "scans ") + which; }
+};
+
 /// Warnings for scans far outside the FUSER models' training range.
 void warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warnings) {
-  std::string which;
-  double lo_extent = 0.0, hi_extent = 0.0;
-  int count = 0;
+  FlaggedScans flagged;
   for (std::size_t i = 0; i < scans.size(); ++i) {
     Eigen::Vector3f lo = scans[i][0], hi = scans[i][0];
     for (const auto& p : scans[i]) {
@@ -132,18 +144,14 @@ void warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warni
       hi = hi.cwiseMax(p);
     }
     const double extent = (hi - lo).norm();
-    if (extent >= kFuserMinExtent && extent <= kFuserMaxExtent) continue;
-    which += (count ? " " : "") + std::to_string(i);
-    lo_extent = count ? std::min(lo_extent, extent) : extent;
-    hi_extent = count ? std::max(hi_extent, extent) : extent;
-    ++count;
+    if (extent < kFuserMinExtent || extent > kFuserMaxExtent) flagged.add(i, extent);
   }
-  if (count == 0) return;
+  if (flagged.count == 0) return;
   char range[96];
-  std::snprintf(range, sizeof range, "%.3g to %.3g m", lo_extent, hi_extent);
+  std::snprintf(range, sizeof range, "%.3g to %.3g m", flagged.lo, flagged.hi);
   char trained[64];
   std::snprintf(trained, sizeof trained, "%.3g to %.3g m", kFuserMinExtent, kFuserMaxExtent);
-  warnings.push_back(std::string(count == 1 ? "scan " : "scans ") + which + ": extent (bounding-box diagonal) " +
+  warnings.push_back(flagged.subject() + ": extent (bounding-box diagonal) " +
                      range + ", far outside the FUSER models' training range (" + trained +
                      ", indoor scans); expect poor poses, or use a classical method or rescale the data");
 }
@@ -250,21 +258,15 @@ struct MultiviewRegistration::Impl {
       for (auto& c : input) c = voxel_downsample(c, options.voxel);
     const engine::FuserOutput out = prior->predict(input);
     PoseList poses = out.poses;
-    std::string sparse_scans;
-    int fewest = 0, most = 0, count = 0;
-    for (std::size_t i = 0; i < out.num_superpoints.size(); ++i) {
-      const int k = static_cast<int>(out.num_superpoints[i]);
-      if (k >= kFuserMinSuperpoints) continue;
-      sparse_scans += (count ? " " : "") + std::to_string(i);
-      fewest = count ? std::min(fewest, k) : k;
-      most = count ? std::max(most, k) : k;
-      ++count;
-    }
-    if (count > 0) {
+    FlaggedScans sparse;
+    for (std::size_t i = 0; i < out.num_superpoints.size(); ++i)
+      if (out.num_superpoints[i] < kFuserMinSuperpoints) sparse.add(i, static_cast<double>(out.num_superpoints[i]));
+    if (sparse.count > 0) {
       char voxel[32];
       std::snprintf(voxel, sizeof voxel, "%.3g", prior->config().voxel);
-      r.warnings.push_back(std::string(count == 1 ? "scan " : "scans ") + sparse_scans + ": only " +
-                           std::to_string(fewest) + (most > fewest ? "-" + std::to_string(most) : std::string()) +
+      const int fewest = static_cast<int>(sparse.lo), most = static_cast<int>(sparse.hi);
+      r.warnings.push_back(sparse.subject() + ": only " + std::to_string(fewest) +
+                           (most > fewest ? "-" + std::to_string(most) : std::string()) +
                            " superpoints at the model's voxel size (" + voxel +
                            " m); too small or too sparse for FUSER (fewer than " +
                            std::to_string(kFuserMinSuperpoints) + ")");
