@@ -12,6 +12,7 @@
 #include "pcl_fuser/core/scan_io.hpp"
 #include "pcl_fuser/multiview_registration.hpp"
 #include "pcl_fuser/core/progress_bar.hpp"
+#include "pcl_fuser/core/stage_clock.hpp"
 #include "pcl_fuser/core/render_png.hpp"
 
 using namespace pcl_fuser;
@@ -63,6 +64,7 @@ int main(int argc, char** argv) {
         .option("max-points", "N", "cap on points per scan (seeded subsample), 0 = none", "0")
         .option("steps", "N", "FUSER-DF diffusion steps", "10")
         .option("seed", "S", "seed for every random choice", "0")
+        .flag("timings", "print the wall time of each stage (reading, network, pairs, ...)")
         .flag("quiet", "print nothing but errors")
         .positionals("INPUT", "a folder of scan_*.ply / *.pcd, or two or more cloud files", 1);
     args.parse(argc, argv);
@@ -83,10 +85,16 @@ int main(int argc, char** argv) {
     if (seed < 0) throw InvalidInput("--seed must be >= 0");
     opt.seed = static_cast<std::uint64_t>(seed);
     ProgressBar bar(std::cerr, !quiet);
-    opt.progress = [&](const std::string& stage, double f) { bar.update(stage, f); };
+    StageClock clock;
+    opt.progress = [&](const std::string& stage, double f) {
+      clock.mark(stage);
+      bar.update(stage, f);
+    };
     MultiviewRegistration registration(opt);  // validates the options before any file is read
 
+    clock.mark("read");
     const ScanSequence seq = load_input(args.positional());
+    clock.mark("setup");
     PoseList gt;
     if (args.has("gt")) {
       std::vector<std::string> missing;
@@ -95,6 +103,7 @@ int main(int argc, char** argv) {
     }
 
     const AlignResult result = registration.align(seq.clouds);
+    clock.mark("output");
     bar.finish();
     for (const auto& w : result.warnings)
       if (!quiet) std::cerr << "fuser_align: warning: " << w << "\n";
@@ -113,6 +122,7 @@ int main(int argc, char** argv) {
     if (args.has("merged")) write_merged(args.get("merged"), seq, result);
     if (args.has("png")) render_png(args.get("png"), seq.clouds, result.poses, result.registered);
 
+    if (args.has("timings")) std::fprintf(stderr, "fuser_align: stage times: %s\n", clock.summary().c_str());
     if (!quiet) {
       std::printf("method %s: %zu scans, %zu pairwise registrations, %.3f s\n", opt.method.c_str(), seq.size(),
                   result.num_pair_registrations, result.seconds);

@@ -1,6 +1,6 @@
-// The engine's GEMM (AVX2 + FMA kernel where the CPU has it, Eigen elsewhere) against naive
-// double-precision loops: every edge of the 6 x 16 register tile and of the 256 x 512 packing
-// blocks, both B layouts, accumulation, row strides, and row-position independence (what keeps
+// The engine's GEMM (AVX-512 or AVX2 + FMA kernels where the CPU has them, Eigen elsewhere) against
+// naive double-precision loops: every edge of the 12 x 32 and 6 x 16 register tiles and of the
+// 256 x 512 packing blocks, both B layouts, accumulation, row strides, and row-position independence (what keeps
 // chunked callers bit-deterministic).
 #include <gtest/gtest.h>
 
@@ -23,6 +23,11 @@ void avx2_or_skip(int M, int N, int K, const float* A, int lda, const float* B, 
   if (!detail::gemm_avx2(M, N, K, A, lda, B, ldb, bt, C, ldc, acc)) GTEST_SKIP() << "CPU has no AVX2 + FMA";
 }
 
+void avx512_or_skip(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool bt, float* C,
+                    int ldc, bool acc) {
+  if (!detail::gemm_avx512(M, N, K, A, lda, B, ldb, bt, C, ldc, acc)) GTEST_SKIP() << "CPU has no AVX-512";
+}
+
 // C0 + A * op(B) in double, over the leading M x K / K x N windows of wider storage.
 Eigen::MatrixXd reference(const MatrixRM& A, const MatrixRM& B, bool bt, const MatrixRM& C0, int M, int N, int K,
                           bool acc) {
@@ -39,7 +44,8 @@ Eigen::MatrixXd reference(const MatrixRM& A, const MatrixRM& B, bool bt, const M
 void check_shapes(Gemm g, const char* name) {
   const std::tuple<int, int, int> shapes[] = {{1, 1, 1},   {5, 15, 3},   {6, 16, 8},    {7, 17, 9},
                                               {13, 33, 31}, {12, 64, 256}, {20, 40, 257}, {9, 530, 300},
-                                              {64, 96, 32}, {3, 1030, 5}};
+                                              {64, 96, 32}, {3, 1030, 5}, {11, 31, 7},  {25, 47, 260},
+                                              {12, 32, 16}, {1, 17, 4}};
   unsigned seed = 1;
   for (const auto& [M, N, K] : shapes)
     for (bool bt : {false, true})
@@ -63,6 +69,20 @@ void check_shapes(Gemm g, const char* name) {
 TEST(EngineGemm, EigenPathMatchesNaiveLoops) { check_shapes(detail::gemm_eigen, "eigen"); }
 
 TEST(EngineGemm, Avx2PathMatchesNaiveLoops) { check_shapes(avx2_or_skip, "avx2"); }
+
+TEST(EngineGemm, Avx512PathMatchesNaiveLoops) { check_shapes(avx512_or_skip, "avx512"); }
+
+TEST(EngineGemm, Avx512AndAvx2KernelsGiveTheSameBits) {
+  for (bool bt : {false, true}) {
+    const int M = 29, N = 75, K = 530;
+    const MatrixRM A = random_matrix(M, K, 11), B = bt ? random_matrix(N, K, 12) : random_matrix(K, N, 12);
+    MatrixRM wide = random_matrix(M, N, 13), narrow = wide;
+    if (!detail::gemm_avx512(M, N, K, A.data(), K, B.data(), int(B.cols()), bt, wide.data(), N, true))
+      GTEST_SKIP() << "CPU has no AVX-512";
+    ASSERT_TRUE(detail::gemm_avx2(M, N, K, A.data(), K, B.data(), int(B.cols()), bt, narrow.data(), N, true));
+    EXPECT_EQ(wide, narrow) << "bt " << bt;
+  }
+}
 
 TEST(EngineGemm, DispatcherMatchesNaiveLoopsAndHandlesEmptyShapes) {
   check_shapes(gemm, gemm_kernel_name());

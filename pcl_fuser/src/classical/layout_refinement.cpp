@@ -73,6 +73,7 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
     throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
                        std::to_string(options.min_tied_fraction));
+  if (options.progress) options.progress("select pairs", 0.0);
   PairSelectionOptions po;
   po.voxel = options.overlap_voxel;
   po.neighbors = options.neighbors;

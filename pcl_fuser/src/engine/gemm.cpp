@@ -18,48 +18,49 @@ using ConstMapCM = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::
 using MapRM = Eigen::Map<Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>, 0,
                          Eigen::OuterStride<>>;
 
-// Blocking of the AVX2 path: a 6 x 16 tile of C lives in 12 ymm registers; B is packed in
-// kKc x kNc blocks (512 KB, half a Zen/Skylake-SP L2) as 16-column panels; A is read in place.
-constexpr int kMr = 6;
-constexpr int kNr = 16;
+// B is packed in kKc x kNc blocks (512 KB, half a Zen/Skylake-SP L2) as NR-column panels; A is
+// read in place. Both kernels sum k in the same order with one FMA per term, so they give the
+// same bits.
 constexpr int kKc = 256;
 constexpr int kNc = 512;
 
-// Packs op(B)[k0:k0+kc, n0:n0+nc] as ceil(nc/16) panels of [kc][16] floats, zero-padded on the right.
+// Packs op(B)[k0:k0+kc, n0:n0+nc] as ceil(nc/NR) panels of [kc][NR] floats, zero-padded on the right.
+template <int NR>
 void pack_b(const float* B, int ldb, bool bt, int k0, int kc, int n0, int nc, float* out) {
-  const int panels = (nc + kNr - 1) / kNr;
+  const int panels = (nc + NR - 1) / NR;
   for (int p = 0; p < panels; ++p) {
-    float* dst = out + static_cast<std::size_t>(p) * kc * kNr;
-    const int j0 = n0 + p * kNr;
-    const int w = std::min(kNr, n0 + nc - j0);
+    float* dst = out + static_cast<std::size_t>(p) * kc * NR;
+    const int j0 = n0 + p * NR;
+    const int w = std::min(NR, n0 + nc - j0);
     if (!bt) {
       for (int k = 0; k < kc; ++k) {
         const float* src = B + static_cast<std::size_t>(k0 + k) * ldb + j0;
-        float* d = dst + k * kNr;
+        float* d = dst + k * NR;
         std::memcpy(d, src, sizeof(float) * w);
-        for (int j = w; j < kNr; ++j) d[j] = 0.0f;
+        for (int j = w; j < NR; ++j) d[j] = 0.0f;
       }
     } else {
       for (int j = 0; j < w; ++j) {
         const float* src = B + static_cast<std::size_t>(j0 + j) * ldb + k0;
-        for (int k = 0; k < kc; ++k) dst[k * kNr + j] = src[k];
+        for (int k = 0; k < kc; ++k) dst[k * NR + j] = src[k];
       }
-      for (int j = w; j < kNr; ++j)
-        for (int k = 0; k < kc; ++k) dst[k * kNr + j] = 0.0f;
+      for (int j = w; j < NR; ++j)
+        for (int k = 0; k < kc; ++k) dst[k * NR + j] = 0.0f;
     }
   }
 }
 
-// C[0:MR, 0:w] (+)= A[0:MR, 0:kc] * panel, the panel being [kc][16].
+// AVX2: C[0:MR, 0:w] (+)= A[0:MR, 0:kc] * panel, the panel being [kc][16]; 12 ymm accumulators.
 template <int MR>
-__attribute__((target("avx2,fma"))) void micro_kernel(int kc, const float* A, int lda, const float* panel,
-                                                      float* C, int ldc, int w, bool add_to_c) {
+__attribute__((target("avx2,fma"))) void avx2_kernel(int kc, const float* A, int lda, const float* panel,
+                                                     float* C, int ldc, int w, bool add_to_c) {
+  constexpr int NR = 16;
   __m256 lo[MR], hi[MR];
 #pragma GCC unroll 6
   for (int r = 0; r < MR; ++r) lo[r] = hi[r] = _mm256_setzero_ps();
   for (int k = 0; k < kc; ++k) {
-    const __m256 b0 = _mm256_loadu_ps(panel + k * kNr);
-    const __m256 b1 = _mm256_loadu_ps(panel + k * kNr + 8);
+    const __m256 b0 = _mm256_loadu_ps(panel + k * NR);
+    const __m256 b1 = _mm256_loadu_ps(panel + k * NR + 8);
 #pragma GCC unroll 6
     for (int r = 0; r < MR; ++r) {
       const __m256 a = _mm256_broadcast_ss(A + static_cast<std::size_t>(r) * lda + k);
@@ -70,7 +71,7 @@ __attribute__((target("avx2,fma"))) void micro_kernel(int kc, const float* A, in
 #pragma GCC unroll 6
   for (int r = 0; r < MR; ++r) {
     float* c = C + static_cast<std::size_t>(r) * ldc;
-    if (w == kNr) {
+    if (w == NR) {
       if (add_to_c) {
         lo[r] = _mm256_add_ps(lo[r], _mm256_loadu_ps(c));
         hi[r] = _mm256_add_ps(hi[r], _mm256_loadu_ps(c + 8));
@@ -78,7 +79,7 @@ __attribute__((target("avx2,fma"))) void micro_kernel(int kc, const float* A, in
       _mm256_storeu_ps(c, lo[r]);
       _mm256_storeu_ps(c + 8, hi[r]);
     } else {
-      alignas(32) float tmp[kNr];
+      alignas(32) float tmp[NR];
       _mm256_store_ps(tmp, lo[r]);
       _mm256_store_ps(tmp + 8, hi[r]);
       for (int j = 0; j < w; ++j) c[j] = add_to_c ? c[j] + tmp[j] : tmp[j];
@@ -86,24 +87,101 @@ __attribute__((target("avx2,fma"))) void micro_kernel(int kc, const float* A, in
   }
 }
 
+// AVX-512: the same with a 12 x 32 tile in 24 zmm accumulators; masked stores for the right edge.
+template <int MR>
+__attribute__((target("avx512f"))) void avx512_kernel(int kc, const float* A, int lda, const float* panel,
+                                                      float* C, int ldc, int w, bool add_to_c) {
+  constexpr int NR = 32;
+  __m512 lo[MR], hi[MR];
+#pragma GCC unroll 12
+  for (int r = 0; r < MR; ++r) lo[r] = hi[r] = _mm512_setzero_ps();
+  for (int k = 0; k < kc; ++k) {
+    const __m512 b0 = _mm512_loadu_ps(panel + k * NR);
+    const __m512 b1 = _mm512_loadu_ps(panel + k * NR + 16);
+#pragma GCC unroll 12
+    for (int r = 0; r < MR; ++r) {
+      const __m512 a = _mm512_set1_ps(A[static_cast<std::size_t>(r) * lda + k]);
+      lo[r] = _mm512_fmadd_ps(a, b0, lo[r]);
+      hi[r] = _mm512_fmadd_ps(a, b1, hi[r]);
+    }
+  }
+  const __mmask16 m0 = static_cast<__mmask16>(w >= 16 ? 0xFFFF : (1u << w) - 1u);
+  const __mmask16 m1 = static_cast<__mmask16>(w >= NR ? 0xFFFF : w <= 16 ? 0 : (1u << (w - 16)) - 1u);
+#pragma GCC unroll 12
+  for (int r = 0; r < MR; ++r) {
+    float* c = C + static_cast<std::size_t>(r) * ldc;
+    if (add_to_c) {
+      lo[r] = _mm512_add_ps(lo[r], _mm512_maskz_loadu_ps(m0, c));
+      hi[r] = _mm512_add_ps(hi[r], _mm512_maskz_loadu_ps(m1, c + 16));
+    }
+    _mm512_mask_storeu_ps(c, m0, lo[r]);
+    _mm512_mask_storeu_ps(c + 16, m1, hi[r]);
+  }
+}
+
 using MicroKernel = void (*)(int, const float*, int, const float*, float*, int, int, bool);
-constexpr MicroKernel kKernels[kMr + 1] = {nullptr,          micro_kernel<1>, micro_kernel<2>, micro_kernel<3>,
-                                           micro_kernel<4>, micro_kernel<5>, micro_kernel<6>};
+
+struct Avx2 {
+  static constexpr int kMr = 6, kNr = 16;
+  static constexpr MicroKernel kernels[kMr + 1] = {nullptr,        avx2_kernel<1>, avx2_kernel<2>, avx2_kernel<3>,
+                                                   avx2_kernel<4>, avx2_kernel<5>, avx2_kernel<6>};
+};
+struct Avx512 {
+  static constexpr int kMr = 12, kNr = 32;
+  static constexpr MicroKernel kernels[kMr + 1] = {
+      nullptr,           avx512_kernel<1>, avx512_kernel<2>, avx512_kernel<3>,  avx512_kernel<4>,
+      avx512_kernel<5>,  avx512_kernel<6>, avx512_kernel<7>, avx512_kernel<8>,  avx512_kernel<9>,
+      avx512_kernel<10>, avx512_kernel<11>, avx512_kernel<12>};
+};
+
+template <typename Isa>
+void gemm_packed(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
+                 float* C, int ldc, bool accumulate) {
+  constexpr int MR = Isa::kMr, NR = Isa::kNr;
+  thread_local std::vector<float> packed;
+  packed.resize(static_cast<std::size_t>(kKc) * kNc);
+  for (int n0 = 0; n0 < N; n0 += kNc) {
+    const int nc = std::min(kNc, N - n0);
+    for (int k0 = 0; k0 < K; k0 += kKc) {
+      const int kc = std::min(kKc, K - k0);
+      pack_b<NR>(B, ldb, b_transposed, k0, kc, n0, nc, packed.data());
+      const bool add_to_c = accumulate || k0 > 0;
+      for (int m0 = 0; m0 < M; m0 += MR) {
+        const int mr = std::min(MR, M - m0);
+        const float* a = A + static_cast<std::size_t>(m0) * lda + k0;
+        for (int p = 0; p * NR < nc; ++p)
+          Isa::kernels[mr](kc, a, lda, packed.data() + static_cast<std::size_t>(p) * kc * NR,
+                           C + static_cast<std::size_t>(m0) * ldc + n0 + p * NR, ldc, std::min(NR, nc - p * NR),
+                           add_to_c);
+      }
+    }
+  }
+}
+
+enum class Kernel { eigen, avx2, avx512 };
+
+// The widest kernel the CPU runs, capped by PCL_FUSER_GEMM_KERNEL=eigen|avx2 (benchmarks and tests
+// compare the paths in one binary).
+Kernel active_kernel() {
+  static const Kernel k = [] {
+    __builtin_cpu_init();
+    const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    const bool avx512 = avx2 && __builtin_cpu_supports("avx512f");
+    const char* forced = std::getenv("PCL_FUSER_GEMM_KERNEL");
+    const std::string cap = forced ? forced : "";
+    if (cap == "eigen") return Kernel::eigen;
+    if (avx512 && cap != "avx2") return Kernel::avx512;
+    return avx2 ? Kernel::avx2 : Kernel::eigen;
+  }();
+  return k;
+}
 
 }  // namespace
 
 namespace detail {
 
-// PCL_FUSER_GEMM_KERNEL=eigen forces the portable path (benchmarks compare both in one binary).
-bool avx2_fma_enabled() {
-  static const bool ok = [] {
-    const char* forced = std::getenv("PCL_FUSER_GEMM_KERNEL");
-    if (forced && std::string(forced) == "eigen") return false;
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  }();
-  return ok;
-}
+bool avx2_fma_enabled() { return active_kernel() != Kernel::eigen; }
+bool avx512_enabled() { return active_kernel() == Kernel::avx512; }
 
 void gemm_eigen(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
                 float* C, int ldc, bool accumulate) {
@@ -124,24 +202,14 @@ void gemm_eigen(int M, int N, int K, const float* A, int lda, const float* B, in
 bool gemm_avx2(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
                float* C, int ldc, bool accumulate) {
   if (!avx2_fma_enabled()) return false;
-  thread_local std::vector<float> packed;
-  packed.resize(static_cast<std::size_t>(kKc) * kNc);
-  for (int n0 = 0; n0 < N; n0 += kNc) {
-    const int nc = std::min(kNc, N - n0);
-    for (int k0 = 0; k0 < K; k0 += kKc) {
-      const int kc = std::min(kKc, K - k0);
-      pack_b(B, ldb, b_transposed, k0, kc, n0, nc, packed.data());
-      const bool add_to_c = accumulate || k0 > 0;
-      for (int m0 = 0; m0 < M; m0 += kMr) {
-        const int mr = std::min(kMr, M - m0);
-        const float* a = A + static_cast<std::size_t>(m0) * lda + k0;
-        for (int p = 0; p * kNr < nc; ++p)
-          kKernels[mr](kc, a, lda, packed.data() + static_cast<std::size_t>(p) * kc * kNr,
-                       C + static_cast<std::size_t>(m0) * ldc + n0 + p * kNr, ldc, std::min(kNr, nc - p * kNr),
-                       add_to_c);
-      }
-    }
-  }
+  gemm_packed<Avx2>(M, N, K, A, lda, B, ldb, b_transposed, C, ldc, accumulate);
+  return true;
+}
+
+bool gemm_avx512(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
+                 float* C, int ldc, bool accumulate) {
+  if (!avx512_enabled()) return false;
+  gemm_packed<Avx512>(M, N, K, A, lda, B, ldb, b_transposed, C, ldc, accumulate);
   return true;
 }
 
@@ -155,10 +223,17 @@ void gemm(int M, int N, int K, const float* A, int lda, const float* B, int ldb,
       for (int r = 0; r < M; ++r) std::fill_n(C + static_cast<std::size_t>(r) * ldc, N, 0.0f);
     return;
   }
-  if (!detail::gemm_avx2(M, N, K, A, lda, B, ldb, b_transposed, C, ldc, accumulate))
+  if (!detail::gemm_avx512(M, N, K, A, lda, B, ldb, b_transposed, C, ldc, accumulate) &&
+      !detail::gemm_avx2(M, N, K, A, lda, B, ldb, b_transposed, C, ldc, accumulate))
     detail::gemm_eigen(M, N, K, A, lda, B, ldb, b_transposed, C, ldc, accumulate);
 }
 
-const char* gemm_kernel_name() { return detail::avx2_fma_enabled() ? "avx2-fma" : "eigen"; }
+const char* gemm_kernel_name() {
+  switch (active_kernel()) {
+    case Kernel::avx512: return "avx512";
+    case Kernel::avx2: return "avx2-fma";
+    default: return "eigen";
+  }
+}
 
 }  // namespace pcl_fuser::engine

@@ -252,7 +252,9 @@ struct MultiviewRegistration::Impl {
   }
 
   PoseList predict_layout(const std::vector<Cloud>& scans, AlignResult& r) {
+    if (options.progress) options.progress("load model", 0.0);
     auto prior = model(options.model, "prior");
+    if (options.progress) options.progress("fuser", 0.0);
     std::vector<Cloud> input = scans;
     if (options.voxel > 0)
       for (auto& c : input) c = voxel_downsample(c, options.voxel);
@@ -274,6 +276,7 @@ struct MultiviewRegistration::Impl {
     if (options.progress) options.progress("fuser", 1.0);
     if (options.method == "fuser-df" || (options.method == "fuser+icp" && !options.surrogate.empty())) {
       auto surrogate = model(options.surrogate, "surrogate");
+      if (options.progress) options.progress("fuser-df", 0.0);
       engine::DiffusionOptions d;
       d.steps = options.diffusion_steps;
       d.noise = options.diffusion_noise;

@@ -1,11 +1,12 @@
 #pragma once
 // Single-threaded fp32 GEMM for the engine: C (+)= A * op(B) on row-major matrices.
 //
-// On CPUs with AVX2 + FMA a packed 6x16 register-blocked kernel runs (selected at run time, so one
-// binary stays portable and no translation unit is compiled for a different ISA than PCL and user
+// On CPUs with AVX-512 a packed 12x32 register-blocked kernel runs, on CPUs with AVX2 + FMA a 6x16
+// one (selected at run time, so one binary stays portable and no translation unit is compiled for a different ISA than PCL and user
 // code: mixing -march settings across Eigen code is what corrupted the heap under -march=native).
 // Elsewhere Eigen's product runs. For a given CPU and shape the summation order is fixed and does
-// not depend on where a row sits in a larger matrix, so chunked callers stay bit-deterministic.
+// not depend on where a row sits in a larger matrix, so chunked callers stay bit-deterministic; the
+// AVX-512 and AVX2 kernels sum in the same order and give the same bits.
 #include <Eigen/Core>
 
 namespace pcl_fuser::engine {
@@ -16,13 +17,16 @@ namespace pcl_fuser::engine {
 void gemm(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
           float* C, int ldc, bool accumulate);
 
-/// The kernel gemm() uses on this CPU: "avx2-fma" or "eigen" (also where the environment sets
-/// PCL_FUSER_GEMM_KERNEL=eigen, read once).
+/// The kernel gemm() uses on this CPU: "avx512", "avx2-fma" or "eigen". The environment variable
+/// PCL_FUSER_GEMM_KERNEL=avx2|eigen (read once) caps it.
 const char* gemm_kernel_name();
 
 namespace detail {
-/// Whether the AVX2 + FMA kernels run: the CPU has both and PCL_FUSER_GEMM_KERNEL is not "eigen".
+/// Whether the AVX2 + FMA kernels may run: the CPU has both and PCL_FUSER_GEMM_KERNEL is not "eigen".
 bool avx2_fma_enabled();
+/// Whether the AVX-512 kernels run: the CPU has AVX-512F and PCL_FUSER_GEMM_KERNEL is not set to a
+/// narrower kernel.
+bool avx512_enabled();
 /// The portable Eigen path (always available).
 void gemm_eigen(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
                 float* C, int ldc, bool accumulate);
@@ -30,6 +34,9 @@ void gemm_eigen(int M, int N, int K, const float* A, int lda, const float* B, in
 /// environment forces the Eigen path.
 bool gemm_avx2(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
                float* C, int ldc, bool accumulate);
+/// The AVX-512 path; returns false (and does nothing) where avx512_enabled() is false.
+bool gemm_avx512(int M, int N, int K, const float* A, int lda, const float* B, int ldb, bool b_transposed,
+                 float* C, int ldc, bool accumulate);
 }  // namespace detail
 
 /// c (+)= a * b for row-major Eigen matrices, blocks and maps.
