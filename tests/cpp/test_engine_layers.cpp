@@ -20,7 +20,7 @@ Eigen::MatrixXd naive_linear(const Eigen::MatrixXd& x, const Linear& l) {
   for (int r = 0; r < x.rows(); ++r)
     for (int o = 0; o < l.out_features(); ++o) {
       double s = l.bias[o];
-      for (int i = 0; i < l.in_features(); ++i) s += x(r, i) * double(l.weight(o, i));
+      for (int i = 0; i < l.in_features(); ++i) s += x(r, i) * double(l.weight_t(i, o));
       y(r, o) = s;
     }
   return y;
@@ -65,7 +65,7 @@ Eigen::MatrixXd naive_attention(const Eigen::MatrixXd& qkv, int heads, const std
 
 Linear random_linear(int out, int in, unsigned seed) {
   Linear l;
-  l.weight = random_matrix(out, in, seed, 1.0f / std::sqrt(float(in)));
+  l.set_weight(random_matrix(out, in, seed, 1.0f / std::sqrt(float(in))));
   l.bias = random_matrix(out, 1, seed + 1, 0.1f);
   return l;
 }

@@ -18,8 +18,9 @@ struct Task {
   int head;
 };
 
-/// One head, one query block, all keys of the segment.
-void attend(const MatrixRM& qkv, int dim, int hd, const Task& t, MatrixRM& out) {
+/// One head, one query block, all keys of the segment. keys_t holds K^T ([dim, tokens]) so that
+/// the score GEMM reads whole rows instead of transposing the key block for every query block.
+void attend(const MatrixRM& qkv, const MatrixRM& keys_t, int dim, int hd, const Task& t, MatrixRM& out) {
   const Eigen::Index stride = 3 * dim;
   const float scale = 1.0f / std::sqrt(static_cast<float>(hd));
   const float* base = qkv.data();
@@ -32,10 +33,11 @@ void attend(const MatrixRM& qkv, int dim, int hd, const Task& t, MatrixRM& out) 
   for (std::int64_t k0 = 0; k0 < t.seg_size; k0 += kAttentionKeyBlock) {
     const std::int64_t nk = std::min<std::int64_t>(kAttentionKeyBlock, t.seg_size - k0);
     const float* kb = base + (t.seg_begin + k0) * stride;
-    const StridedMap K(kb + dim + t.head * hd, nk, hd, Eigen::OuterStride<>(stride));
+    const StridedMap Kt(keys_t.data() + static_cast<std::int64_t>(t.head) * hd * keys_t.cols() + t.seg_begin + k0,
+                        hd, nk, Eigen::OuterStride<>(keys_t.cols()));
     const StridedMap V(kb + 2 * dim + t.head * hd, nk, hd, Eigen::OuterStride<>(stride));
     S.resize(t.q_size, nk);
-    matmul_bt(Q, K, S);
+    matmul(Q, Kt, S);
     online_softmax_block(S.data(), static_cast<int>(t.q_size), static_cast<int>(nk), static_cast<int>(nk), scale,
                          row_max.data(), row_sum.data(), correction.data());
     acc.array().colwise() *= correction.array();
@@ -52,6 +54,10 @@ void multi_head_attention(const MatrixRM& qkv, int heads, const std::vector<Segm
   const int dim = static_cast<int>(qkv.cols() / 3);
   const int hd = dim / heads;
   out = MatrixRM::Zero(qkv.rows(), dim);
+  MatrixRM keys_t(dim, qkv.rows());
+  parallel_chunks(dim, 16, threads, [&](std::int64_t c0, std::int64_t c1) {
+    for (std::int64_t c = c0; c < c1; ++c) keys_t.row(c) = qkv.col(dim + c).transpose();
+  });
   std::vector<Task> tasks;
   for (const Segment& s : segments)
     for (int h = 0; h < heads; ++h)
@@ -59,7 +65,7 @@ void multi_head_attention(const MatrixRM& qkv, int heads, const std::vector<Segm
         tasks.push_back({s.begin, s.size, s.begin + q0,
                          std::min<std::int64_t>(kAttentionQueryBlock, s.size - q0), h});
   parallel_tasks(static_cast<std::int64_t>(tasks.size()), threads,
-                 [&](std::int64_t i) { attend(qkv, dim, hd, tasks[i], out); });
+                 [&](std::int64_t i) { attend(qkv, keys_t, dim, hd, tasks[i], out); });
 }
 
 double attention_flops(int dim, const std::vector<Segment>& segments) {

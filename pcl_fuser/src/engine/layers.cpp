@@ -8,8 +8,8 @@
 namespace pcl_fuser::engine {
 
 void Linear::forward(const Eigen::Ref<const MatrixRM>& x, MatrixRM& y) const {
-  y.resize(x.rows(), weight.rows());
-  matmul_bt(x, weight, y);
+  y.resize(x.rows(), weight_t.cols());
+  matmul(x, weight_t, y);
   y.rowwise() += bias.transpose();
 }
 

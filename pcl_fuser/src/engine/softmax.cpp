@@ -8,6 +8,10 @@
 
 #include "pcl_fuser/engine/gemm.hpp"
 
+// GCC 12's AVX-512 headers start roundscale and the reductions from _mm512_undefined_ps(), which
+// -Wmaybe-uninitialized reports inside the header.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
 namespace pcl_fuser::engine {
 namespace {
 
@@ -77,6 +81,56 @@ __attribute__((target("avx2,fma"))) void softmax_avx2(float* S, int rows, int co
   }
 }
 
+// exp16: exp8's steps on 16 lanes (the same operations per lane, so the same values).
+__attribute__((target("avx512f"))) inline __m512 exp16(__m512 x) {
+  const __mmask16 live = _mm512_cmp_ps_mask(x, _mm512_set1_ps(-87.0f), _CMP_GT_OQ);
+  x = _mm512_min_ps(_mm512_max_ps(x, _mm512_set1_ps(-87.0f)), _mm512_set1_ps(88.3762626647949f));
+  const __m512 fx = _mm512_roundscale_ps(_mm512_fmadd_ps(x, _mm512_set1_ps(1.44269504088896341f), _mm512_set1_ps(0.5f)),
+                                         _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+  x = _mm512_fnmadd_ps(fx, _mm512_set1_ps(0.693359375f), x);
+  x = _mm512_fnmadd_ps(fx, _mm512_set1_ps(-2.12194440e-4f), x);
+  const __m512 z = _mm512_mul_ps(x, x);
+  __m512 y = _mm512_set1_ps(1.9875691500E-4f);
+  y = _mm512_fmadd_ps(y, x, _mm512_set1_ps(1.3981999507E-3f));
+  y = _mm512_fmadd_ps(y, x, _mm512_set1_ps(8.3334519073E-3f));
+  y = _mm512_fmadd_ps(y, x, _mm512_set1_ps(4.1665795894E-2f));
+  y = _mm512_fmadd_ps(y, x, _mm512_set1_ps(1.6666665459E-1f));
+  y = _mm512_fmadd_ps(y, x, _mm512_set1_ps(5.0000001201E-1f));
+  y = _mm512_add_ps(_mm512_fmadd_ps(y, z, x), _mm512_set1_ps(1.0f));
+  const __m512i n = _mm512_slli_epi32(_mm512_add_epi32(_mm512_cvttps_epi32(fx), _mm512_set1_epi32(127)), 23);
+  return _mm512_maskz_mul_ps(live, y, _mm512_castsi512_ps(n));
+}
+
+// The AVX2 routine on 16 lanes; the ragged right end goes through masked loads and stores.
+__attribute__((target("avx512f"))) void softmax_avx512(float* S, int rows, int cols, int ld, float scale,
+                                                        float* row_max, float* row_sum, float* correction) {
+  const int body = cols & ~15;
+  const __mmask16 tail = static_cast<__mmask16>((1u << (cols - body)) - 1u);
+  const __m512 vscale = _mm512_set1_ps(scale);
+  const __m512 neg_inf = _mm512_set1_ps(-INFINITY);
+  for (int r = 0; r < rows; ++r) {
+    float* s = S + static_cast<std::size_t>(r) * ld;
+    __m512 vmax = _mm512_mask_loadu_ps(neg_inf, tail, s + body);
+    for (int j = 0; j < body; j += 16) vmax = _mm512_max_ps(vmax, _mm512_loadu_ps(s + j));
+    const float m_new = std::max(row_max[r], scale * _mm512_reduce_max_ps(vmax));
+    const __m512 vm = _mm512_set1_ps(m_new);
+    __m512 vsum = _mm512_setzero_ps();
+    for (int j = 0; j < body; j += 16) {
+      const __m512 e = exp16(_mm512_fmsub_ps(_mm512_loadu_ps(s + j), vscale, vm));
+      _mm512_storeu_ps(s + j, e);
+      vsum = _mm512_add_ps(vsum, e);
+    }
+    if (tail) {
+      const __m512 e = _mm512_maskz_mov_ps(tail, exp16(_mm512_fmsub_ps(_mm512_maskz_loadu_ps(tail, s + body), vscale, vm)));
+      _mm512_mask_storeu_ps(s + body, tail, e);
+      vsum = _mm512_add_ps(vsum, e);
+    }
+    correction[r] = _mm512_cvtss_f32(exp16(_mm512_set1_ps(row_max[r] - m_new)));
+    row_sum[r] = row_sum[r] * correction[r] + _mm512_reduce_add_ps(vsum);
+    row_max[r] = m_new;
+  }
+}
+
 }  // namespace
 
 namespace detail {
@@ -103,11 +157,19 @@ bool online_softmax_block_avx2(float* S, int rows, int cols, int ld, float scale
   return true;
 }
 
+bool online_softmax_block_avx512(float* S, int rows, int cols, int ld, float scale, float* row_max, float* row_sum,
+                                 float* correction) {
+  if (!avx512_enabled()) return false;
+  softmax_avx512(S, rows, cols, ld, scale, row_max, row_sum, correction);
+  return true;
+}
+
 }  // namespace detail
 
 void online_softmax_block(float* S, int rows, int cols, int ld, float scale, float* row_max, float* row_sum,
                           float* correction) {
-  if (!detail::online_softmax_block_avx2(S, rows, cols, ld, scale, row_max, row_sum, correction))
+  if (!detail::online_softmax_block_avx512(S, rows, cols, ld, scale, row_max, row_sum, correction) &&
+      !detail::online_softmax_block_avx2(S, rows, cols, ld, scale, row_max, row_sum, correction))
     detail::online_softmax_block_portable(S, rows, cols, ld, scale, row_max, row_sum, correction);
 }
 

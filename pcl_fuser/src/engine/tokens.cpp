@@ -12,7 +12,7 @@ MatrixRM TokenEmbedding::forward(const MatrixRM& features) const {
   tokens.topRows(R) = registers;
   if (P > 0) {
     auto sp = tokens.bottomRows(P);
-    matmul_bt(features, proj.weight, sp);
+    matmul(features, proj.weight_t, sp);
     sp.rowwise() += proj.bias.transpose();
   }
   return tokens;

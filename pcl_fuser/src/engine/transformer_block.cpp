@@ -17,7 +17,7 @@ void TransformerBlock::forward(MatrixRM& x, const MatrixRM* pe,
     if (pe) y += pe->middleRows(r0, n);
     norm1.forward(y, y);
     auto rows = qkv_out.middleRows(r0, n);
-    matmul_bt(y, qkv.weight, rows);
+    matmul(y, qkv.weight_t, rows);
     rows.rowwise() += qkv.bias.transpose();
     if (qk_norm)
       for (Eigen::Index r = 0; r < n; ++r) {

@@ -39,7 +39,7 @@ class Builder {
   Linear linear(const std::string& p, int out, int in) {
     Linear l;
     const std::vector<float> w = take(p + ".weight");
-    l.weight = Eigen::Map<const MatrixRM>(w.data(), out, in);
+    l.set_weight(Eigen::Map<const MatrixRM>(w.data(), out, in));
     l.bias = vec(p + ".bias");
     return l;
   }

@@ -8,16 +8,19 @@ namespace pcl_fuser::engine {
 using MatrixRM = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using RowBlock = Eigen::Block<MatrixRM, Eigen::Dynamic, Eigen::Dynamic, true>;
 
-/// y = x W^T + b, W in PyTorch layout [out, in].
+/// y = x W^T + b. W (PyTorch layout [out, in]) is stored transposed, [in, out], so the GEMM reads
+/// it row by row instead of transposing it on every call.
 struct Linear {
-  MatrixRM weight;
+  MatrixRM weight_t;  ///< W^T, [in, out]
   Eigen::VectorXf bias;
-  int in_features() const { return static_cast<int>(weight.cols()); }
-  int out_features() const { return static_cast<int>(weight.rows()); }
+  int in_features() const { return static_cast<int>(weight_t.rows()); }
+  int out_features() const { return static_cast<int>(weight_t.cols()); }
+  /// Sets W from PyTorch's [out, in] layout.
+  void set_weight(const Eigen::Ref<const MatrixRM>& w) { weight_t = w.transpose(); }
   /// y (resized to [x.rows, out]) = x W^T + b. Single-threaded.
   void forward(const Eigen::Ref<const MatrixRM>& x, MatrixRM& y) const;
   /// FLOPs for `rows` input rows.
-  double flops(std::int64_t rows) const { return 2.0 * rows * weight.rows() * weight.cols(); }
+  double flops(std::int64_t rows) const { return 2.0 * rows * weight_t.rows() * weight_t.cols(); }
 };
 
 /// Per-row LayerNorm with biased variance (statistics accumulated in double).

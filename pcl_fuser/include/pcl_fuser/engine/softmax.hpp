@@ -1,7 +1,6 @@
 #pragma once
-// One step of the blockwise online softmax (attention over one key block), with an AVX2 path
-// chosen at run time like the GEMM (same switch: PCL_FUSER_GEMM_KERNEL=eigen forces the portable
-// one). exp is the attention's dominant non-GEMM cost: ~N^2 evaluations per head in the global blocks.
+// One step of the blockwise online softmax (attention over one key block), with AVX-512 and AVX2
+// paths chosen at run time like the GEMM (same switch: PCL_FUSER_GEMM_KERNEL=avx2|eigen caps it). exp is the attention's dominant non-GEMM cost: ~N^2 evaluations per head in the global blocks.
 
 namespace pcl_fuser::engine {
 
@@ -19,6 +18,9 @@ void online_softmax_block_portable(float* S, int rows, int cols, int ld, float s
 /// Returns false (and does nothing) where the AVX2 path is unavailable or switched off.
 bool online_softmax_block_avx2(float* S, int rows, int cols, int ld, float scale, float* row_max, float* row_sum,
                                float* correction);
+/// Returns false (and does nothing) where the AVX-512 path is unavailable or switched off.
+bool online_softmax_block_avx512(float* S, int rows, int cols, int ld, float scale, float* row_max,
+                                 float* row_sum, float* correction);
 }  // namespace detail
 
 }  // namespace pcl_fuser::engine
