@@ -113,8 +113,7 @@ void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std:
     if (!is_valid_pose(out.poses[v]) || partners[v].empty()) continue;
     const auto& pts = *feats[v].points;
     std::vector<bool> hit(pts.size(), false);
-    std::vector<int> nn(1);
-    std::vector<float> d2(1);
+    const float max_d2 = float(fd * fd);
     for (int u : partners[v]) {
       const Pose T = se3::inverse(out.poses[u]) * out.poses[v];  // v -> u
       const Eigen::Matrix3f R = T.topLeftCorner<3, 3>().cast<float>();
@@ -123,7 +122,8 @@ void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std:
       for (std::size_t k = 0; k < pts.size(); ++k) {
         if (hit[k]) continue;
         q.getVector3fMap() = R * pts[k].getVector3fMap() + t;
-        if (feats[u].tree->nearestKSearch(q.data, 1, nn, d2) == 1 && d2[0] <= float(fd * fd)) hit[k] = true;
+        float d2;
+        if (feats[u].tree->nearest_within(q.data, max_d2, d2) >= 0) hit[k] = true;
       }
     }
     out.fitness[v] = double(std::count(hit.begin(), hit.end(), true)) / double(std::max<std::size_t>(1, pts.size()));
@@ -316,7 +316,9 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   const double d0 = opt.max_correspondence_distance > 0 ? opt.max_correspondence_distance : 10.0 * voxel;
   IcpOptions io;
   io.iterations_per_stage = std::max(1, opt.iterations);
-  io.convergence = 1e-5;
+  // 1e-4 (rad / m) per update ends a stage: 1e-5 gave the same median errors on every real set
+  // with ~40% more ICP iterations (fuser+icp on 50 clip10 frames: pairs 1.14 -> 0.82 s).
+  io.convergence = 1e-4;
   int stride = 4;
   for (double d = d0; d > 1.5 * voxel * 1.01; d *= 0.5) {
     io.stages.emplace_back(d, stride);

@@ -45,8 +45,6 @@ int multiview_icp(const std::vector<ScanFeatures>& scans, PoseList& poses,
       const Eigen::Matrix3d Ri = poses[i].topLeftCorner<3, 3>(), Rr = Tij.topLeftCorner<3, 3>();
       const Eigen::Vector3d ti = poses[i].topRightCorner<3, 1>(), tr = Tij.topRightCorner<3, 1>();
       const auto& tgt = *scans[i].points;
-      std::vector<int> nn(1);
-      std::vector<float> d2(1);
       PointN q;
       const auto& src = *scans[j].points;
       for (std::size_t k = 0; k < src.size(); k += std::size_t(std::max(1, opt.stride))) {
@@ -55,8 +53,10 @@ int multiview_icp(const std::vector<ScanFeatures>& scans, PoseList& poses,
         q.x = float(x.x());
         q.y = float(x.y());
         q.z = float(x.z());
-        if (scans[i].tree->nearestKSearch(q.data, 1, nn, d2) != 1 || d2[0] > max_d2) continue;
-        const auto& mpt = tgt[nn[0]];
+        float d2;
+        const int nn = scans[i].tree->nearest_within(q.data, max_d2, d2);
+        if (nn < 0) continue;
+        const auto& mpt = tgt[nn];
         const Eigen::Vector3d nl = mpt.getNormalVector3fMap().cast<double>();
         const double r = nl.dot(x - mpt.getVector3fMap().cast<double>());
         const Eigen::Vector3d y = Ri * x + ti, nw = Ri * nl;  // world frame

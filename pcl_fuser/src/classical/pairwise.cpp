@@ -174,16 +174,16 @@ Accum linearise(const ScanFeatures& target, const ScanFeatures& source, const Po
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
   const Eigen::Vector3d t = T.topRightCorner<3, 1>();
   const float max_d2 = float(max_d * max_d);
-  std::vector<int> idx(1);
-  std::vector<float> d2(1);
+  float d2;
   PointN q;
   for (std::size_t k = 0; k < src.size(); k += std::max(1, stride)) {
     const Eigen::Vector3d x = R * src[k].getVector3fMap().cast<double>() + t;
     q.x = float(x.x());
     q.y = float(x.y());
     q.z = float(x.z());
-    if (target.tree->nearestKSearch(q.data, 1, idx, d2) != 1 || d2[0] > max_d2) continue;
-    const auto& m = tgt[idx[0]];
+    const int idx = target.tree->nearest_within(q.data, max_d2, d2);
+    if (idx < 0) continue;
+    const auto& m = tgt[idx];
     const Eigen::Vector3d n = m.getNormalVector3fMap().cast<double>();
     if (normal_cos > 0 &&
         std::abs(n.dot(R * src[k].getNormalVector3fMap().cast<double>())) < normal_cos)
@@ -249,8 +249,7 @@ double overlap_fitness(const ScanFeatures& target, const ScanFeatures& source, c
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
   const Eigen::Vector3d t = T.topRightCorner<3, 1>();
   const float max_d2 = float(max_distance * max_distance);
-  std::vector<int> idx(1);
-  std::vector<float> d2(1);
+  float d2;
   PointN q;
   std::size_t good = 0;
   for (const auto& p : src) {
@@ -258,9 +257,10 @@ double overlap_fitness(const ScanFeatures& target, const ScanFeatures& source, c
     q.x = float(x.x());
     q.y = float(x.y());
     q.z = float(x.z());
-    if (target.tree->nearestKSearch(q.data, 1, idx, d2) != 1 || d2[0] > max_d2) continue;
+    const int idx = target.tree->nearest_within(q.data, max_d2, d2);
+    if (idx < 0) continue;
     const Eigen::Vector3d n = R * p.getNormalVector3fMap().cast<double>();
-    if (std::abs(n.dot(tgt[idx[0]].getNormalVector3fMap().cast<double>())) >= normal_cos) ++good;
+    if (std::abs(n.dot(tgt[idx].getNormalVector3fMap().cast<double>())) >= normal_cos) ++good;
   }
   return double(good) / double(src.size());
 }

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <unordered_set>
 
@@ -201,9 +202,29 @@ ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const Pr
 }
 
 std::vector<ScanFeatures> preprocess_scans(const std::vector<Cloud>& scans, const PreprocessOptions& opt) {
-  std::vector<ScanFeatures> out;
-  out.reserve(scans.size());
-  for (std::size_t k = 0; k < scans.size(); ++k) out.push_back(preprocess_scan(scans[k], k, opt));
+  // Scans in parallel when there are enough of them: the voxel grid and the k-d tree builds are
+  // serial, so threads inside one scan leave cores idle. Each scan's result does not depend on
+  // the thread count.
+  const int threads = resolve_threads(opt.threads);
+  const std::ptrdiff_t n = static_cast<std::ptrdiff_t>(scans.size());
+  std::vector<ScanFeatures> out(scans.size());
+  if (n < threads) {
+    for (std::ptrdiff_t k = 0; k < n; ++k) out[k] = preprocess_scan(scans[k], k, opt);
+    return out;
+  }
+  PreprocessOptions one = opt;
+  one.threads = 1;
+  std::vector<std::exception_ptr> errors(scans.size());
+#pragma omp parallel for schedule(dynamic) num_threads(threads)
+  for (std::ptrdiff_t k = 0; k < n; ++k) {
+    try {
+      out[k] = preprocess_scan(scans[k], k, one);
+    } catch (...) {
+      errors[k] = std::current_exception();
+    }
+  }
+  for (const auto& e : errors)
+    if (e) std::rethrow_exception(e);  // the first failing scan, as in the serial loop
   return out;
 }
 

@@ -1,11 +1,25 @@
 #include "pcl_fuser/engine/layers.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <unsupported/Eigen/SpecialFunctions>
 
 #include "pcl_fuser/engine/gemm.hpp"
 
 namespace pcl_fuser::engine {
+
+void Linear::set_weight(const Eigen::Ref<const MatrixRM>& w) {
+  // Transposed in 32 x 32 tiles: a plain element-by-element transpose misses the cache on every
+  // write, which dominated model loading.
+  constexpr Eigen::Index kTile = 32;
+  weight_t.resize(w.cols(), w.rows());
+  for (Eigen::Index i0 = 0; i0 < w.rows(); i0 += kTile)
+    for (Eigen::Index j0 = 0; j0 < w.cols(); j0 += kTile) {
+      const Eigen::Index i1 = std::min(w.rows(), i0 + kTile), j1 = std::min(w.cols(), j0 + kTile);
+      for (Eigen::Index j = j0; j < j1; ++j)
+        for (Eigen::Index i = i0; i < i1; ++i) weight_t(j, i) = w(i, j);
+    }
+}
 
 void Linear::forward(const Eigen::Ref<const MatrixRM>& x, MatrixRM& y) const {
   y.resize(x.rows(), weight_t.cols());

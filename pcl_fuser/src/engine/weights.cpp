@@ -60,12 +60,14 @@ class Builder {
     SparseConv c;
     c.weight = Eigen::Map<const MatrixRM>(w.data(), kKernelVolume * cin, cout);
     c.bias.resize(cout);
+    Eigen::RowVectorXf scale(cout);
     const double eps = m_.config.bn_eps;
     for (int o = 0; o < cout; ++o) {
       const double g = double(gamma[o]) / std::sqrt(double(var[o]) + eps);
-      c.weight.col(o) *= static_cast<float>(g);
+      scale[o] = static_cast<float>(g);
       c.bias[o] = static_cast<float>(double(beta[o]) - double(mean[o]) * g);
     }
+    c.weight.array().rowwise() *= scale.array();  // row by row: contiguous, unlike column scaling
     return c;
   }
 

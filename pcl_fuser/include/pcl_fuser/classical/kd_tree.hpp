@@ -7,6 +7,8 @@
 // measured with strace/perf). findNeighbors() searches the same tree without it.
 #include <flann/flann.hpp>
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -44,9 +46,37 @@ class KdTree {
     return found;
   }
 
+  /// Index of the point nearest to `query` if its squared distance is <= max_sqr_dist (else -1),
+  /// with that squared distance. The same answer as nearestKSearch(k = 1) plus the distance test,
+  /// but the search prunes every branch beyond the bound and allocates nothing: what ICP and the
+  /// overlap tests need, where most far queries have no partner.
+  int nearest_within(const float* query, double max_sqr_dist, float& sqr_dist) const {
+    if (!index_ || !(max_sqr_dist >= 0.0)) return -1;
+    BoundedNearest result(std::nextafter(static_cast<float>(max_sqr_dist), std::numeric_limits<float>::infinity()));
+    index_->findNeighbors(result, query, flann::SearchParams(-1, 0.0f));
+    if (result.index < 0 || double(result.dist) > max_sqr_dist) return -1;
+    sqr_dist = result.dist;
+    return result.index;
+  }
+
   std::size_t size() const { return data_.size() / dim_; }
 
  private:
+  /// One nearest neighbour below a bound; ties keep the first point found, as
+  /// flann::KNNSimpleResultSet does.
+  struct BoundedNearest : flann::ResultSet<float> {
+    explicit BoundedNearest(float bound) : dist(bound) {}
+    bool full() const override { return true; }
+    void addPoint(float d, std::size_t i) override {
+      if (d >= dist) return;
+      dist = d;
+      index = static_cast<int>(i);
+    }
+    float worstDist() const override { return dist; }
+    float dist;
+    int index = -1;
+  };
+
   using Index = flann::KDTreeSingleIndex<flann::L2_Simple<float>>;
   int dim_;
   std::vector<float> data_;

@@ -16,7 +16,7 @@ struct Linear {
   int in_features() const { return static_cast<int>(weight_t.rows()); }
   int out_features() const { return static_cast<int>(weight_t.cols()); }
   /// Sets W from PyTorch's [out, in] layout.
-  void set_weight(const Eigen::Ref<const MatrixRM>& w) { weight_t = w.transpose(); }
+  void set_weight(const Eigen::Ref<const MatrixRM>& w);
   /// y (resized to [x.rows, out]) = x W^T + b. Single-threaded.
   void forward(const Eigen::Ref<const MatrixRM>& x, MatrixRM& y) const;
   /// FLOPs for `rows` input rows.
