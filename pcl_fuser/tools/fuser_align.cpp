@@ -11,6 +11,7 @@
 #include "pcl_fuser/core/pose_io.hpp"
 #include "pcl_fuser/core/scan_io.hpp"
 #include "pcl_fuser/multiview_registration.hpp"
+#include "pcl_fuser/core/huge_pages.hpp"
 #include "pcl_fuser/core/progress_bar.hpp"
 #include "pcl_fuser/core/stage_clock.hpp"
 #include "pcl_fuser/core/render_png.hpp"
@@ -49,6 +50,7 @@ void write_merged(const std::string& path, const ScanSequence& seq, const AlignR
 }  // namespace
 
 int main(int argc, char** argv) {
+  reexec_with_huge_pages(argv);
   return cli::run_cli("fuser_align", [&]() {
     cli::ArgParser args("fuser_align", "register N partially overlapping scans into one common frame");
     args.option("method", "NAME", "fuser+icp | fuser | fuser-df | classical-full | classical-sparse", "fuser+icp")

@@ -6,7 +6,6 @@
 #include <pcl/features/fpfh_omp.h>
 #include <pcl/features/normal_3d_omp.h>
 #include <pcl/filters/voxel_grid.h>
-#include <pcl/search/kdtree.h>
 
 #include <algorithm>
 #include <cmath>
@@ -14,6 +13,7 @@
 #include <limits>
 #include <unordered_set>
 
+#include "pcl_fuser/classical/serial_kd_search.hpp"
 #include "pcl_fuser/core/error.hpp"
 
 namespace pcl_fuser::classical {
@@ -123,7 +123,7 @@ ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const Pr
   grid.filter(*down);
 
   pcl::PointCloud<pcl::Normal> normals;
-  pcl::search::KdTree<pcl::PointXYZ>::Ptr search(new pcl::search::KdTree<pcl::PointXYZ>);
+  auto search = std::make_shared<SerialKdSearch<pcl::PointXYZ>>();
   pcl::NormalEstimationOMP<pcl::PointXYZ, pcl::Normal> ne(static_cast<unsigned>(threads));
   ne.setInputCloud(down);
   ne.setSearchMethod(search);
@@ -159,7 +159,7 @@ ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const Pr
   if (opt.compute_features) {
     FeatureCloud fpfh;
     pcl::FPFHEstimationOMP<PointN, PointN, Feature> fe(static_cast<unsigned>(threads));
-    pcl::search::KdTree<PointN>::Ptr fsearch(new pcl::search::KdTree<PointN>);
+    auto fsearch = std::make_shared<SerialKdSearch<PointN>>();
     fe.setInputCloud(out.points);
     fe.setInputNormals(out.points);
     fe.setSearchMethod(fsearch);

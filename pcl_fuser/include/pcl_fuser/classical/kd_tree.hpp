@@ -59,6 +59,36 @@ class KdTree {
     return result.index;
   }
 
+  /// Points with squared distance < radius_sq (FLANN's strict test), at most max_nn of them
+  /// (0 = all), sorted by (distance, index) when `sorted`: flann::Index::radiusSearch's answer,
+  /// without its per-call OpenMP region.
+  template <typename IndexT>
+  int radius_search(const float* query, float radius_sq, unsigned max_nn, bool sorted, std::vector<IndexT>& indices,
+                    std::vector<float>& sqr_dists) const {
+    indices.clear();
+    sqr_dists.clear();
+    if (!index_) return 0;
+    thread_local std::vector<std::size_t> idx;
+    std::size_t n = 0;
+    if (max_nn == 0 || max_nn >= size()) {
+      flann::RadiusResultSet<float> result(radius_sq);
+      index_->findNeighbors(result, query, flann::SearchParams(-1, 0.0f, sorted));
+      n = result.size();
+      idx.resize(n);
+      sqr_dists.resize(n);
+      if (n) result.copy(idx.data(), sqr_dists.data(), n, sorted);
+    } else {
+      flann::KNNRadiusResultSet<float> result(radius_sq, max_nn);
+      index_->findNeighbors(result, query, flann::SearchParams(-1, 0.0f, sorted));
+      n = std::min<std::size_t>(result.size(), max_nn);
+      idx.resize(n);
+      sqr_dists.resize(n);
+      if (n) result.copy(idx.data(), sqr_dists.data(), n, sorted);
+    }
+    indices.assign(idx.begin(), idx.begin() + n);
+    return static_cast<int>(n);
+  }
+
   std::size_t size() const { return data_.size() / dim_; }
 
  private:
