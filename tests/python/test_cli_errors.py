@@ -70,6 +70,24 @@ def test_good_run_exits_0_and_writes_atomically(scans, tmp_path):
     assert sorted(x.name for x in tmp_path.iterdir()) == ["poses.txt", "scans"]
 
 
+def test_timings_and_huge_pages_do_not_change_poses(scans, tmp_path):
+    # --timings names every stage; the huge-page re-exec (default), opting out of it, and a
+    # user's own GLIBC_TUNABLES give the same poses.
+    outs = []
+    for k, env in enumerate([{}, {"PCL_FUSER_HUGE_PAGES": "0"}, {"GLIBC_TUNABLES": "glibc.malloc.hugetlb=0"}]):
+        out = tmp_path / f"poses{k}.txt"
+        p = subprocess.run([str(ALIGN), "--method", "fuser+icp", "--threads", "2", "--quiet", "--timings",
+                            "--out", str(out), str(scans)], capture_output=True, text=True, timeout=120,
+                           env={**os.environ, **env})
+        assert p.returncode == 0, p.stderr
+        line = [x for x in p.stderr.splitlines() if "stage times:" in x]
+        assert len(line) == 1, p.stderr
+        for stage in ("read", "load model", "fuser", "pairs", "total"):
+            assert stage in line[0], line[0]
+        outs.append(out.read_text())
+    assert outs[0] == outs[1] == outs[2]
+
+
 def test_missing_input_and_too_few_scans(scans, tmp_path):
     expect_error(run(*FAST, tmp_path / "nope"), str(tmp_path / "nope"))
     expect_error(run(*FAST, scans / "scan_000.ply"), "scan_000.ply", "not a folder")  # one positional = a folder
