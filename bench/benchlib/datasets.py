@@ -7,7 +7,10 @@ Names:
                   K-th frame from frame 8 (rgbd_every2 = 25 scans), stride-2 back-projection;
   synth_<N>       N-scan synthetic indoor sequence (fuser_train.synth) with the benchmark seed
                   BENCH_SEED_BASE + N. Training uses seeds below 10^6, so these sequences are
-                  never seen in training.
+                  never seen in training;
+  synthvideo_<N>  the same generator in video mode (a smooth hand-held RGB-D path, adjacent
+                  frames overlapping like clip10's raw frames), seed BENCH_SEED_BASE + 10^6 + N:
+                  the long frame-rate sequences (60+ scans) that the 50 real raw frames cannot give.
 """
 import os
 import re
@@ -16,6 +19,7 @@ import sys
 from dataclasses import dataclass
 
 BENCH_SEED_BASE = 900_000_000
+VIDEO_SEED_OFFSET = 1_000_000
 REAL_SETS = ("3dmatch_redkitchen_frag6", "3dmatch_toolbox_rgbd_clip10", "stanford_bunny")
 RGBD_FRAMES = range(8, 58)  # the 50 raw frames of the clip
 
@@ -69,17 +73,19 @@ def prepare(name, shared_data, work_dir, repo_root, python="/usr/bin/python3"):
                     "- Names: scan_XXX in frame order; poses.txt = camera -> world from frame-*.pose.txt.\\n')")
             _run_python(python, repo_root, ["-c", code, raw, ",".join(map(str, frames)), folder, name])
         return Dataset(name, "rgbd", folder, len(frames), f"3DMatch toolbox RGB-D frames {frames[0]}..{frames[-1]} every {k}")
-    m = re.fullmatch(r"synth_(\d+)", name)
+    m = re.fullmatch(r"synth(video)?_(\d+)", name)
     if m:
-        n = int(m.group(1))
+        n = int(m.group(2))
         if n < 2:
             return Dataset(name, "synthetic", note="skipped: need at least 2 scans")
         folder = os.path.join(work_dir, name)
+        seed = synth_seed(n) + (VIDEO_SEED_OFFSET if m.group(1) else 0)
+        extra = ["--mode", "video"] if m.group(1) else []
         if not _ready(folder):
-            _run_python(python, repo_root, ["-m", "fuser_train.synth", "--seed", str(synth_seed(n)),
-                                            "--scans", str(n), "--out", folder])
-        return Dataset(name, "synthetic", folder, n, f"fuser_train.synth --seed {synth_seed(n)} --scans {n}")
-    raise ValueError(f"unknown dataset '{name}' (known: {', '.join(REAL_SETS)}, rgbd_every<K>, synth_<N>)")
+            _run_python(python, repo_root, ["-m", "fuser_train.synth", "--seed", str(seed), "--scans", str(n),
+                                            *extra, "--out", folder])
+        return Dataset(name, "synthetic", folder, n, " ".join(["fuser_train.synth --seed", str(seed), "--scans", str(n), *extra]))
+    raise ValueError(f"unknown dataset '{name}' (known: {', '.join(REAL_SETS)}, rgbd_every<K>, synth_<N>, synthvideo_<N>)")
 
 
 def _run_python(python, repo_root, args):

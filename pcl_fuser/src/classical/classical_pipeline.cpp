@@ -210,7 +210,11 @@ void joint_refine(const std::vector<ScanFeatures>& feats, const std::vector<std:
     MultiviewIcpOptions mo;
     mo.iterations = iterations;
     mo.max_distance_start = start_voxels * voxel;
-    mo.max_distance_end = 1.5 * voxel;
+    // 1.2 voxels (was 1.5): lower median TE on 5 of the 6 benchmark sets (clip10 classical-full
+    // 1.02 -> 0.97 cm, every2 0.74 -> 0.72, every7 0.79 -> 0.77, bunny 0.37 -> 0.32 mm, synth_10
+    // 0.36 -> 0.34 cm); redkitchen fragments 2.57 -> 2.71 cm. 1.0 was better still on clip10 but
+    // 2.89 cm on redkitchen.
+    mo.max_distance_end = 1.2 * voxel;
     mo.reference = reference;
     mo.threads = threads;
     multiview_icp(feats, poses, pairs, mo);
