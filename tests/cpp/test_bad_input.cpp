@@ -256,10 +256,16 @@ TEST(BadInputClouds, FarAwayScansAreCentredAndMappedBackExactly) {
     ASSERT_LT((got - want).norm(), 0.01) << k;
   }
   EXPECT_TRUE(far.poses[0].isIdentity(1e-12));
-  // Edges carry the same relative pose as the poses.
+  // Edges carry the relative pose (pairwise ICP) in the same far frame as the poses (after the
+  // joint ICP): compared on the points again, since a 1e-5 rad difference is 0.4 m of translation.
   for (const auto& e : far.edges)
     if (e.i == 0 && e.j == 1 && e.accepted)
-      EXPECT_LT(((e.T_ij - far.poses[1]).topRows<3>().cwiseAbs().maxCoeff()), 0.05);
+      for (std::size_t k = 0; k < b_far.size(); k += 97) {
+        const Eigen::Vector3d q = b_far[k].cast<double>();
+        const Eigen::Vector3d by_edge = e.T_ij.block<3, 3>(0, 0) * q + e.T_ij.block<3, 1>(0, 3);
+        const Eigen::Vector3d by_pose = far.poses[1].block<3, 3>(0, 0) * q + far.poses[1].block<3, 1>(0, 3);
+        ASSERT_LT((by_edge - by_pose).norm(), 0.02) << k;
+      }
 
   // 1e7 m: float32 cannot represent the points to better than 1 m; the result says so.
   const Pose utm = se3::make_pose(Eigen::Matrix3d::Identity(), Eigen::Vector3d(5.0e6, 1.0e7, 0.0));
