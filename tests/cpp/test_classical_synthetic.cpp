@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <random>
 #include <set>
 
@@ -190,6 +191,37 @@ TEST(ClassicalSynthetic, SparseGraphTriesConsecutivePairsOfASequence) {
   bad.graph = "sparse";
   bad.sequence_edges = 2;
   EXPECT_THROW(build_pose_graph(feats, pw, bad), InvalidInput);
+}
+
+TEST(ClassicalSynthetic, SparseFirstPassKeepsTheTreeWithinAThirdOfAllPairs) {
+  EXPECT_EQ(sparse_first_pass_pairs(1), 0u);
+  EXPECT_EQ(sparse_first_pass_pairs(2), 1u);   // a tree needs n - 1 ...
+  EXPECT_EQ(sparse_first_pass_pairs(6), 5u);
+  EXPECT_EQ(sparse_first_pass_pairs(8), 9u);   // ... beyond that a third of n (n - 1) / 2
+  EXPECT_EQ(sparse_first_pass_pairs(60), 590u);
+  const auto s = make_scans(room(), 8, 6);
+  PreprocessOptions pre;
+  pre.voxel = kVoxel;
+  const auto feats = preprocess_scans(s.scans, pre);
+  const auto tree = descriptor_neighbour_pairs(feats, 0), wide = descriptor_neighbour_pairs(feats, 3);
+  const auto capped = descriptor_neighbour_pairs(feats, 3, sparse_first_pass_pairs(8));
+  ASSERT_EQ(tree.size(), 7u);
+  ASSERT_GT(wide.size(), 9u) << "three neighbours per scan must exceed the cap for the test to mean anything";
+  EXPECT_EQ(capped.size(), 9u);
+  const std::set<std::pair<int, int>> in_capped(capped.begin(), capped.end()), in_wide(wide.begin(), wide.end());
+  for (const auto& p : tree) EXPECT_TRUE(in_capped.count(p)) << p.first << "-" << p.second;
+  for (const auto& p : capped) EXPECT_TRUE(in_wide.count(p)) << p.first << "-" << p.second;
+  // The pairs kept beyond the tree are the most similar of the neighbour pairs.
+  double kept_worst = 0.0, dropped_best = 1e30;
+  for (const auto& p : wide) {
+    const double d = descriptor_distance(feats[p.first].descriptor, feats[p.second].descriptor);
+    if (std::find(tree.begin(), tree.end(), p) != tree.end()) continue;
+    if (in_capped.count(p))
+      kept_worst = std::max(kept_worst, d);
+    else
+      dropped_best = std::min(dropped_best, d);
+  }
+  EXPECT_LE(kept_worst, dropped_best);
 }
 
 TEST(ClassicalSynthetic, AutoVoxelScalesWithTheScene) {

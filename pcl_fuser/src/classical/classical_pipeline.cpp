@@ -249,6 +249,7 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   GraphOptions go;
   go.graph = opt.graph;
   go.sparse_neighbors = opt.sparse_neighbors;
+  go.sparse_pair_cap = opt.sparse_pair_cap;
   go.sequence_edges = opt.sequence_edges;
   go.min_score = opt.min_score;
   go.prune_score = opt.prune_score;

@@ -47,11 +47,12 @@ std::vector<int> accepted_components(const AlignResult& r, int n) {
 
 /// The layout placed most scans where no ICP edge holds: registering the rest against it would
 /// trust it where it is wrong, so the classical sparse graph (FPFH descriptors pick the pairs)
-/// registers every scan.
+/// registers every scan, without the first-pass pair cap: a fallback buys redundancy, not speed.
 AlignResult register_sparse_instead(const std::vector<Cloud>& scans, const AlignResult& layout_pass, int tied,
                                     const LayoutRefineOptions& options) {
   ClassicalOptions co;
   co.graph = "sparse";
+  co.sparse_pair_cap = false;
   co.voxel = options.voxel;
   co.threads = options.threads;
   co.reference = options.reference;

@@ -20,6 +20,11 @@ int find_root(std::vector<int>& p, int x) {
 
 }  // namespace
 
+std::size_t sparse_first_pass_pairs(int n) {
+  if (n < 2) return 0;
+  return std::max<std::size_t>(std::size_t(n) - 1, std::size_t(n) * (n - 1) / 6);
+}
+
 std::vector<std::pair<int, int>> all_pairs(int n) {
   std::vector<std::pair<int, int>> out;
   for (int i = 0; i < n; ++i)
@@ -37,31 +42,41 @@ double descriptor_distance(const Eigen::VectorXf& a, const Eigen::VectorXf& b) {
   return d;
 }
 
-std::vector<std::pair<int, int>> descriptor_neighbour_pairs(const std::vector<ScanFeatures>& scans, int k) {
+std::vector<std::pair<int, int>> descriptor_neighbour_pairs(const std::vector<ScanFeatures>& scans, int k,
+                                                            std::size_t max_pairs) {
   const int n = static_cast<int>(scans.size());
   std::vector<std::vector<double>> D(n, std::vector<double>(n, 0.0));
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j) D[i][j] = D[j][i] = descriptor_distance(scans[i].descriptor, scans[j].descriptor);
+  auto closer = [&](const std::pair<int, int>& a, const std::pair<int, int>& b) {
+    return D[a.first][a.second] < D[b.first][b.second];
+  };
+  // Minimum spanning tree (Kruskal, ties by index) guarantees a connected candidate graph.
+  auto edges = all_pairs(n);
+  std::stable_sort(edges.begin(), edges.end(), closer);
+  std::vector<int> parent(n);
+  std::iota(parent.begin(), parent.end(), 0);
   std::set<std::pair<int, int>> chosen;
+  for (const auto& [i, j] : edges) {
+    const int a = find_root(parent, i), b = find_root(parent, j);
+    if (a == b) continue;
+    parent[a] = b;
+    chosen.insert({i, j});
+  }
+  std::vector<std::pair<int, int>> neighbours;
   for (int i = 0; i < n; ++i) {
     std::vector<int> order;
     for (int j = 0; j < n; ++j)
       if (j != i) order.push_back(j);
     std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return D[i][a] < D[i][b]; });
     for (int q = 0; q < std::min<int>(k, int(order.size())); ++q)
-      chosen.insert({std::min(i, order[q]), std::max(i, order[q])});
+      neighbours.push_back({std::min(i, order[q]), std::max(i, order[q])});
   }
-  // Minimum spanning tree (Kruskal, ties by index) guarantees a connected candidate graph.
-  auto edges = all_pairs(n);
-  std::stable_sort(edges.begin(), edges.end(),
-                   [&](const auto& a, const auto& b) { return D[a.first][a.second] < D[b.first][b.second]; });
-  std::vector<int> parent(n);
-  std::iota(parent.begin(), parent.end(), 0);
-  for (const auto& [i, j] : edges) {
-    const int a = find_root(parent, i), b = find_root(parent, j);
-    if (a == b) continue;
-    parent[a] = b;
-    chosen.insert({i, j});
+  // Over the cap, the most similar neighbour pairs are kept (the tree always is).
+  std::stable_sort(neighbours.begin(), neighbours.end(), closer);
+  for (const auto& p : neighbours) {
+    if (max_pairs > 0 && chosen.size() >= max_pairs && !chosen.count(p)) break;
+    chosen.insert(p);
   }
   return {chosen.begin(), chosen.end()};
 }
@@ -119,7 +134,7 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
   } else {
     const std::size_t budget = std::size_t(n) * (n - 1) / 2;
     const int k = opt.sparse_neighbors > 0 ? opt.sparse_neighbors : (n < 8 ? 1 : 2);
-    auto candidates = descriptor_neighbour_pairs(scans, k);
+    auto candidates = descriptor_neighbour_pairs(scans, k, opt.sparse_neighbors > 0 || !opt.sparse_pair_cap ? 0 : sparse_first_pass_pairs(n));
     if (opt.sequence_edges == 1 || (opt.sequence_edges < 0 && n >= kSequenceEdgesFromScans)) {
       std::set<std::pair<int, int>> c(candidates.begin(), candidates.end());
       for (int i = 0; i + 1 < n; ++i) c.insert({i, i + 1});

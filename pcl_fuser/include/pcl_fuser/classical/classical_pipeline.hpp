@@ -27,6 +27,7 @@ struct ClassicalOptions {
   int reference = 0;
   std::uint64_t seed = 0;
   int sparse_neighbors = 0;       ///< sparse: k most similar scans per scan; 0 = auto (see GraphOptions)
+  bool sparse_pair_cap = true;    ///< sparse, automatic k: first pass at most a third of all pairs (see GraphOptions)
   int sequence_edges = -1;        ///< sparse: consecutive pairs too; -1 = auto, 0 = off, 1 = on (see GraphOptions)
   double min_score = 0.08;        ///< pair overlap score needed to enter the synchronisation
   double prune_score = 0.2;       ///< pruned graph: stricter threshold

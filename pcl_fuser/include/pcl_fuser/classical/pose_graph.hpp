@@ -22,6 +22,10 @@ struct GraphOptions {
   /// sparse: k most similar scans per scan (plus a spanning tree). 0 = auto: 1 below 8 scans,
   /// where two neighbours per scan already make half the complete graph, else 2.
   int sparse_neighbors = 0;
+  /// sparse, automatic k: the first pass keeps the tree and only the most similar neighbour pairs,
+  /// at most sparse_first_pass_pairs(n) (a third of all pairs; it binds below ~12 scans). Off, small
+  /// graphs keep every neighbour pair: more cycles to out-vote a wrong edge in symmetric rooms.
+  bool sparse_pair_cap = true;
   /// sparse: also register every consecutive pair (i, i+1). Scans given in capture order (RGB-D
   /// and lidar sequences, turntables) overlap with their successor, which a global descriptor
   /// misses in multi-room scenes; for unordered input the extra pairs fail and are dropped.
@@ -50,9 +54,15 @@ std::vector<std::pair<int, int>> all_pairs(int n);
 /// Chi-squared distance between two L1-normalised histograms.
 double descriptor_distance(const Eigen::VectorXf& a, const Eigen::VectorXf& b);
 
-/// k nearest scans by descriptor distance, united with the minimum spanning tree of the
-/// descriptor-distance graph (so the candidate graph is connected). Sorted (i, j), i < j.
-std::vector<std::pair<int, int>> descriptor_neighbour_pairs(const std::vector<ScanFeatures>& scans, int k);
+/// The sparse graph's first pass registers at most this many pairs: a third of all pairs, but
+/// never fewer than a spanning tree (n - 1). Bridging rounds may add more when edges fail.
+std::size_t sparse_first_pass_pairs(int n);
+
+/// The minimum spanning tree of the descriptor-distance graph (so the candidate graph is
+/// connected), united with the k nearest scans of every scan; with max_pairs > 0 only the most
+/// similar of those neighbour pairs are added, up to max_pairs in all. Sorted (i, j), i < j.
+std::vector<std::pair<int, int>> descriptor_neighbour_pairs(const std::vector<ScanFeatures>& scans, int k,
+                                                            std::size_t max_pairs = 0);
 
 /// Registers the pairs (i target, j source) in parallel. `done`/`total` feed the progress callback.
 std::vector<PairResult> register_pairs(const std::vector<ScanFeatures>& scans,
