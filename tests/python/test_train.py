@@ -33,8 +33,13 @@ def test_loss_decreases_on_fixed_set(tmp_path):
 
 
 def test_checkpoint_resume(tmp_path):
-    train(_args(tmp_path, "--steps", "3", "--val-every", "2", "--val-seeds", "1", "--val-scans", "2"),
+    train(_args(tmp_path, "--steps", "3", "--val-every", "2", "--val-seeds", "1", "--val-scans", "2", "--snapshots"),
           generator=_gen, log=lambda *_: None)
+    # --snapshots: the weights at each validation, loadable by the exporter (same tensors, F16).
+    from fuser_train.export import load_model
+    snaps = sorted((tmp_path / "snapshots").glob("*.safetensors"))
+    assert [p.name for p in snaps] == ["step_000002.safetensors"]
+    assert load_model(str(snaps[0]))[0].cfg.to_dict() == torch.load(tmp_path / "ckpt.pt", weights_only=False)["config"]
     ck = torch.load(tmp_path / "ckpt.pt", weights_only=False)
     assert ck["step"] == 3 and "optimizer" in ck and "rng" in ck
     res = train(_args(tmp_path, "--steps", "5", "--resume"), generator=_gen, log=lambda *_: None)

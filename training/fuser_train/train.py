@@ -71,6 +71,9 @@ def build_parser():
     ap.add_argument("--val-scans", type=int, default=4)
     ap.add_argument("--data-dir", default=default_data_dir(), help="real folders for validation ('' = none)")
     ap.add_argument("--ckpt-minutes", type=float, default=5.0)
+    ap.add_argument("--snapshots", action="store_true",
+                    help="at every validation also export F16 weights to DIR/snapshots/step_NNNNNN.safetensors "
+                         "(re-score the curve later with fuser_train.evaluate on more held-out seeds)")
     ap.add_argument("--log-every", type=int, default=10)
     return ap
 
@@ -200,6 +203,10 @@ def train(args, generator=None, log=print):
         if args.val_every > 0 and step % args.val_every == 0:
             val = validator.run(model, dev)
             log_f.write(json.dumps({"step": step, "val": val}) + "\n"); log_f.flush()
+            if args.snapshots:
+                from .export import save_model
+                (run / "snapshots").mkdir(exist_ok=True)
+                save_model(model, str(run / "snapshots" / f"step_{step:06d}.safetensors"), f16=True)
             log(f"val step {step}: " + ", ".join(f"{k} RR {v.get('RR', float('nan')):.1f} (identity "
                                                  f"{v.get('identity_RR', float('nan')):.1f})" for k, v in val.items()))
         if time.time() - t_ckpt > args.ckpt_minutes * 60.0:
