@@ -9,6 +9,7 @@
 #include "pcl_fuser/classical/preprocess.hpp"
 #include "pcl_fuser/core/error.hpp"
 #include "pcl_fuser/core/pair_selection.hpp"
+#include "pcl_fuser/core/pose_io.hpp"
 #include "pcl_fuser/core/scan_io.hpp"
 #include "pcl_fuser/core/se3.hpp"
 
@@ -181,6 +182,23 @@ TEST(LayoutRefinement, RecoversRealRgbdFramesFromFuserLikeErrors) {
   std::vector<int> all(seq.size());
   for (int i = 0; i < static_cast<int>(seq.size()); ++i) all[i] = i;
   expect_close_to_gt(r.poses, gt, all, 1.5, 0.05);
+}
+
+TEST(LayoutRefinement, WrongIcpEdgesOfAnObjectAreCaughtByTheirResidual) {
+  // A real FUSER layout of the turntable bunny with several scans 120-160 deg off. The views
+  // overlap almost everywhere, so ICP from there finds local minima with fair overlap scores;
+  // their point-to-plane RMSE is ~4x that of the correct edges. Such edges must not tie the
+  // scans (they were placed wrongly with them: RR 47%); untied, the scans are re-placed.
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/stanford_bunny";
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  const ScanSequence seq = load_scan_folder(dir);
+  const PoseList gt = load_ground_truth(dir, seq.names);
+  const PoseList layout = poses_for_scans(
+      read_poses(std::string(PCL_FUSER_SOURCE_DIR) + "/tests/data/stanford_bunny_wrong_layout.txt"), seq.names);
+  const AlignResult r = classical::refine_layout(seq.clouds, layout, {});
+  std::vector<int> all(seq.size());
+  for (int i = 0; i < static_cast<int>(seq.size()); ++i) all[i] = i;
+  expect_close_to_gt(r.poses, gt, all, 2.0, 0.003);
 }
 
 // A pair that sees one plane observes no sliding along it: ICP from a shifted start must not

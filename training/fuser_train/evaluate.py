@@ -1,7 +1,7 @@
 """Evaluate a FUSER model file (DESIGN section 1 metrics).
 
   python3 -m fuser_train.evaluate --model W.safetensors [--surrogate S.safetensors] \
-      (--data DIR | --synthetic SEEDS) [--scans N] [--json]
+      (--data DIR | --synthetic SEEDS [--scans N] [--synth-settings JSON]) [--json]
 
 DIR is one folder (poses.txt + scans) or a folder of such folders. SEEDS is "A-B" or a comma
 list of synthetic seeds. With --surrogate, FUSER-DF refinement (fuser_train.diffusion) is run too."""
@@ -33,7 +33,10 @@ def load_sequences(args):
         folders = real_folders(args.data) or [args.data]
         return [(f, data.load_folder(f)) for f in folders]
     from . import synth
-    return [(f"seed{s}", synth.generate_sequence(s, args.scans)) for s in parse_seeds(args.synthetic)]
+    settings = json.loads(args.synth_settings)
+    if not isinstance(settings, dict):
+        raise ValueError(f"--synth-settings must be a JSON object, got {args.synth_settings!r}")
+    return [(f"seed{s}", synth.generate_sequence(s, args.scans, **settings)) for s in parse_seeds(args.synthetic)]
 
 
 def refine_with_surrogate(clouds, prior_poses, surrogate):
@@ -70,6 +73,8 @@ def main(argv=None):
     src.add_argument("--data")
     src.add_argument("--synthetic")
     ap.add_argument("--scans", type=int, default=4, help="scans per synthetic sequence")
+    ap.add_argument("--synth-settings", default="{}",
+                    help="JSON kwargs for synth.generate_sequence (the trainer's --synth-settings)")
     ap.add_argument("--overlap-radius", type=float, default=0.05)
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -80,7 +85,7 @@ def main(argv=None):
         model, _ = load_model(a.model)
         surrogate = load_model(a.surrogate)[0] if a.surrogate else None
         seqs = load_sequences(a)
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, FileNotFoundError, TypeError) as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
     from .overlap import overlap_matrix

@@ -63,6 +63,30 @@ void set_edge_weights(std::vector<RelativePose>& rel, const std::vector<std::siz
   }
 }
 
+/// An edge whose point-to-plane RMSE is this many times the 25th percentile of the usable edges
+/// is a wrong alignment and leaves the synchronisation. Correct edges stay below 1.4x it on the
+/// shared real sets and below 1.7x on the synthetic benchmark sequences; the wrong edges that
+/// fuser+icp kept on the bunny from a poor layout sat at 3.5-4.5x. The low quantile, not the
+/// median, is the reference because wrong edges can be a third or more of a graph.
+constexpr double kMaxResidualRatio = 3.0;
+
+/// Marks usable edges with an outlying residual unusable; returns how many. Needs 4 edges to judge.
+int drop_residual_outliers(const std::vector<PairResult>& pairs, std::vector<bool>& usable) {
+  std::vector<double> r;
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (usable[k]) r.push_back(pairs[k].rmse);
+  if (r.size() < 4) return 0;
+  std::nth_element(r.begin(), r.begin() + r.size() / 4, r.end());
+  const double limit = kMaxResidualRatio * r[r.size() / 4];
+  int dropped = 0;
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (usable[k] && pairs[k].rmse > limit) {
+      usable[k] = false;
+      ++dropped;
+    }
+  return dropped;
+}
+
 /// Fills edges (usable pairs, information at the final poses), per-scan fitness and seconds.
 void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std::vector<PairResult>& pairs,
             const std::vector<bool>& usable, const std::vector<bool>& accepted, double voxel, int threads) {
@@ -261,10 +285,12 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   AlignResult out;
   out.warnings = graph.warnings;
   out.num_pair_registrations = graph.num_pair_registrations;
+  std::vector<bool> usable = graph.usable;
+  drop_residual_outliers(graph.pairs, usable);
   std::vector<RelativePose> rel;
   std::vector<std::size_t> rel_pair;
   for (std::size_t k = 0; k < graph.pairs.size(); ++k) {
-    if (!graph.usable[k]) continue;
+    if (!usable[k]) continue;
     const auto& p = graph.pairs[k];
     rel.push_back({p.i, p.j, p.T_ij, 0.0});
     rel_pair.push_back(k);
@@ -282,7 +308,7 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   if (opt.progress) opt.progress("synchronize", 1.0);
   joint_refine(feats, mv_pairs, voxel, 3.0, opt.multiview_icp_iterations, opt.reference, opt.threads, opt.progress,
                out.poses);
-  finish(out, feats, graph.pairs, graph.usable, accepted, voxel, opt.threads);
+  finish(out, feats, graph.pairs, usable, accepted, voxel, opt.threads);
   out.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   return out;
 }
@@ -372,6 +398,7 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   if (opt.global_fallback_score > 0)
     global_fallback(scans, results, usable, opt.global_fallback_score, opt.min_score, voxel,
                     free_space_applied ? &opt.free_space : nullptr, opt);
+  drop_residual_outliers(results, usable);
 
   std::vector<RelativePose> rel;
   std::vector<std::size_t> rel_pair;
