@@ -70,21 +70,16 @@ void set_edge_weights(std::vector<RelativePose>& rel, const std::vector<std::siz
 /// median, is the reference because wrong edges can be a third or more of a graph.
 constexpr double kMaxResidualRatio = 3.0;
 
-/// Marks usable edges with an outlying residual unusable; returns how many. Needs 4 edges to judge.
-int drop_residual_outliers(const std::vector<PairResult>& pairs, std::vector<bool>& usable) {
+/// Marks usable edges with an outlying residual unusable. Needs 4 edges to judge.
+void drop_residual_outliers(const std::vector<PairResult>& pairs, std::vector<bool>& usable) {
   std::vector<double> r;
   for (std::size_t k = 0; k < pairs.size(); ++k)
     if (usable[k]) r.push_back(pairs[k].rmse);
-  if (r.size() < 4) return 0;
+  if (r.size() < 4) return;
   std::nth_element(r.begin(), r.begin() + r.size() / 4, r.end());
   const double limit = kMaxResidualRatio * r[r.size() / 4];
-  int dropped = 0;
   for (std::size_t k = 0; k < pairs.size(); ++k)
-    if (usable[k] && pairs[k].rmse > limit) {
-      usable[k] = false;
-      ++dropped;
-    }
-  return dropped;
+    if (usable[k] && pairs[k].rmse > limit) usable[k] = false;
 }
 
 /// Fills edges (usable pairs, information at the final poses), per-scan fitness and seconds.
