@@ -52,6 +52,40 @@ def test_checkpoint_resume(tmp_path):
     assert [r["step"] for r in recs if "loss" in r][-2:] == [4, 5]
 
 
+def test_init_weights_starts_from_a_snapshot(tmp_path):
+    from fuser_train.export import load_model
+    a, b = tmp_path / "a", tmp_path / "b"
+    train(_args(a, "--steps", "2", "--val-every", "2", "--val-seeds", "1", "--val-scans", "2", "--snapshots"),
+          generator=_gen, log=lambda *_: None)
+    snap = a / "snapshots" / "step_000002.safetensors"
+    res = train(_args(b, "--steps", "0", "--init-weights", str(snap)), generator=_gen, log=lambda *_: None)
+    assert res["step"] == 0  # a fresh schedule
+    ck = torch.load(b / "ckpt.pt", weights_only=False)
+    want = load_model(str(snap))[0].state_dict()
+    assert ck["model"].keys() == want.keys()
+    for k, v in want.items():
+        assert torch.equal(ck["model"][k], v), k
+    for bad in (["--resume"], ["--init-from-pi3", str(snap)]):
+        try:
+            train(_args(b, "--steps", "0", "--init-weights", str(snap), *bad), generator=_gen, log=lambda *_: None)
+            raise AssertionError(f"--init-weights with {bad} was accepted")
+        except ValueError as e:
+            assert "--init-weights cannot be combined" in str(e)
+
+
+def test_data_workers_generate_different_sequences(monkeypatch):
+    from types import SimpleNamespace
+    from fuser_train.pipeline import BatchStream, SequenceSource
+    seeds = {}
+    for wid in (0, 1):
+        used = []
+        source = SequenceSource(lambda seed, n: used.append(seed) or _gen(seed, n), 2, pool_size=4, seed=3, refresh=1)
+        monkeypatch.setattr(torch.utils.data, "get_worker_info", lambda: SimpleNamespace(id=wid))
+        next(iter(BatchStream(source, 1, 0.05, 2, None, seed=1)))
+        seeds[wid] = used
+    assert seeds[0] and seeds[1] and not set(seeds[0]) & set(seeds[1]), seeds
+
+
 def test_validator_identity_baseline_matches_the_metrics():
     from fuser_train.config import ModelConfig
     from fuser_train.metrics import pooled_metrics

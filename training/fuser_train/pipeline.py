@@ -103,6 +103,11 @@ class SequenceSource:
         return [seq.clouds[k] for k in idx], seq.poses[idx]
 
 
+# Worker w generates sequences from seeds offset by w * this: without it every worker's copy of the
+# source would generate the same pool. Worker 0 keeps the seeds of the inline (workers = 0) stream.
+WORKER_SEED_STRIDE = 7919
+
+
 class BatchStream(torch.utils.data.IterableDataset):
     """Endless minibatches; with a DataLoader worker this runs beside the training step."""
 
@@ -124,7 +129,8 @@ class BatchStream(torch.utils.data.IterableDataset):
 
     def __iter__(self):
         info = torch.utils.data.get_worker_info()
-        if info is not None:  # a worker: its own stream, decorrelated from the main one
+        if info is not None:  # a worker: its own stream and sequences, decorrelated from the others
             self.rng = np.random.default_rng([self.seed, info.id + 1])
+            self.source.seed += WORKER_SEED_STRIDE * info.id
         while True:
             yield self.next_batch()

@@ -66,6 +66,9 @@ def build_parser():
     ap.add_argument("--aug-scan-trans", type=float, default=0.5, help="per-scan random translation, metres")
     ap.add_argument("--no-aug", action="store_true")
     ap.add_argument("--init-from-pi3", default=None, help="pi3 model.safetensors for the aggregator")
+    ap.add_argument("--init-weights", default=None,
+                    help="start from exported FUSER weights (.safetensors, e.g. a snapshot; fresh optimizer "
+                         "and step 0); --config is taken from the file")
     ap.add_argument("--val-every", type=int, default=500)
     ap.add_argument("--val-seeds", type=int, default=8, help="held-out synthetic sequences")
     ap.add_argument("--val-scans", type=int, default=4)
@@ -127,12 +130,24 @@ def train(args, generator=None, log=print):
 
     cfg = ModelConfig.preset(args.config)
     ck = None
+    if args.init_weights and (args.resume or args.init_from_pi3):
+        raise ValueError("--init-weights cannot be combined with --resume or --init-from-pi3")
+    init_model = None
+    if args.init_weights:
+        from .export import load_model
+        init_model, role = load_model(args.init_weights)
+        if role != "prior":
+            raise ValueError(f"--init-weights {args.init_weights}: a {role} model, expected a prior")
+        cfg = init_model.cfg
     if args.resume:
         if not ckpt_path.exists():
             raise ValueError(f"--resume: no checkpoint at {ckpt_path}")
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)  # holds RNG state, args
         cfg = ModelConfig.from_dict(ck["config"])
     model = Fuser(cfg, ls_init=args.ls_init)
+    if init_model is not None:
+        model.load_state_dict(init_model.state_dict())
+        log(f"initialised from {args.init_weights} (config {cfg.name})")
     if args.init_from_pi3 and ck is None:
         from .pi3_transfer import init_from_pi3_file
         n = len(init_from_pi3_file(model, args.init_from_pi3))
