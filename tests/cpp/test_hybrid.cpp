@@ -12,6 +12,7 @@
 #include "pcl_fuser/core/pose_io.hpp"
 #include "pcl_fuser/core/scan_io.hpp"
 #include "pcl_fuser/core/se3.hpp"
+#include "pcl_fuser/multiview_registration.hpp"
 
 using namespace pcl_fuser;
 
@@ -199,6 +200,30 @@ TEST(LayoutRefinement, WrongIcpEdgesOfAnObjectAreCaughtByTheirResidual) {
   std::vector<int> all(seq.size());
   for (int i = 0; i < static_cast<int>(seq.size()); ++i) all[i] = i;
   expect_close_to_gt(r.poses, gt, all, 2.0, 0.003);
+}
+
+TEST(LayoutRefinement, ScansOutsideTheTrainingRangeGoStraightToClassicalSparse) {
+  // The 25 cm turntable bunny is far below FUSER's training range (0.5-30 m): its layout is off
+  // by ~130 deg, so fuser+icp must not spend ICP pairs on it but register like classical-sparse.
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/stanford_bunny";
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  const ScanSequence seq = load_scan_folder(dir);
+  AlignOptions o;
+  o.method = "fuser+icp";
+  o.model = std::string(PCL_FUSER_SOURCE_DIR) + "/models/fuser_small_prior.safetensors";
+  o.threads = 2;
+  const AlignResult hybrid = align_scans(seq.clouds, o);
+  o.method = "classical-sparse";
+  const AlignResult sparse = align_scans(seq.clouds, o);
+  bool warned = false;
+  for (const auto& w : hybrid.warnings) warned |= w.find("registered with classical-sparse instead") != std::string::npos;
+  EXPECT_TRUE(warned);
+  EXPECT_EQ(hybrid.num_pair_registrations, sparse.num_pair_registrations);
+  ASSERT_EQ(hybrid.poses.size(), sparse.poses.size());
+  for (std::size_t i = 0; i < hybrid.poses.size(); ++i) EXPECT_TRUE(hybrid.poses[i].isApprox(sparse.poses[i], 1e-12)) << i;
+  std::vector<int> all(seq.size());
+  for (int i = 0; i < static_cast<int>(seq.size()); ++i) all[i] = i;
+  expect_close_to_gt(hybrid.poses, load_ground_truth(dir, seq.names), all, 2.0, 0.003);
 }
 
 // A pair that sees one plane observes no sliding along it: ICP from a shifted start must not

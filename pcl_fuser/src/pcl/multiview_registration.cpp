@@ -134,8 +134,8 @@ struct FlaggedScans {
   std::string subject() const { return (count == 1 ? "scan " : "scans ") + which; }
 };
 
-/// Warnings for scans far outside the FUSER models' training range.
-void warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warnings) {
+/// Warnings for scans far outside the FUSER models' training range; returns how many are.
+int warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warnings) {
   FlaggedScans flagged;
   for (std::size_t i = 0; i < scans.size(); ++i) {
     Eigen::Vector3f lo = scans[i][0], hi = scans[i][0];
@@ -146,7 +146,7 @@ void warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warni
     const double extent = (hi - lo).norm();
     if (extent < kFuserMinExtent || extent > kFuserMaxExtent) flagged.add(i, extent);
   }
-  if (flagged.count == 0) return;
+  if (flagged.count == 0) return 0;
   char range[96];
   std::snprintf(range, sizeof range, "%.3g to %.3g m", flagged.lo, flagged.hi);
   char trained[64];
@@ -154,6 +154,7 @@ void warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warni
   warnings.push_back(flagged.subject() + ": extent (bounding-box diagonal) " +
                      range + ", far outside the FUSER models' training range (" + trained +
                      ", indoor scans); expect poor poses, or use a classical method or rescale the data");
+  return flagged.count;
 }
 
 /// Edges and per-scan fitness of a layout without correspondences (fuser, fuser-df): pairs whose
@@ -308,9 +309,16 @@ struct MultiviewRegistration::Impl {
       if (w.find("float32 resolution") != std::string::npos) precision.push_back(w);
     const int n = static_cast<int>(scans.size());
     const std::string& m = options.method;
-    if (m == "fuser" || m == "fuser-df" || m == "fuser+icp") warn_scale(scans, r.warnings);
+    const int out_of_range = m == "classical-full" || m == "classical-sparse" ? 0 : warn_scale(scans, r.warnings);
+    // A layout of scans mostly outside the training range is no prior at all (the bunny's is
+    // off by 130 deg): fuser+icp would spend ICP and fallback pairs on it, and ICP from it
+    // can tie wrong edges, so the descriptor-driven sparse graph registers such scans.
+    const bool sparse_instead = m == "fuser+icp" && 2 * out_of_range >= n;
+    if (sparse_instead)
+      r.warnings.push_back("fuser+icp: " + std::to_string(out_of_range) + " of " + std::to_string(n) +
+                           " scans are outside the FUSER training range; registered with classical-sparse instead");
 
-    if (m == "classical-full" || m == "classical-sparse") {
+    if (m == "classical-full" || m == "classical-sparse" || sparse_instead) {
       classical::ClassicalOptions c;
       c.graph = m == "classical-full" ? "full" : "sparse";
       c.voxel = options.voxel;
