@@ -144,9 +144,8 @@ def train(args, generator=None, log=print):
             raise ValueError(f"--resume: no checkpoint at {ckpt_path}")
         ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)  # holds RNG state, args
         cfg = ModelConfig.from_dict(ck["config"])
-    model = Fuser(cfg, ls_init=args.ls_init)
+    model = init_model if init_model is not None else Fuser(cfg, ls_init=args.ls_init)
     if init_model is not None:
-        model.load_state_dict(init_model.state_dict())
         log(f"initialised from {args.init_weights} (config {cfg.name})")
     if args.init_from_pi3 and ck is None:
         from .pi3_transfer import init_from_pi3_file
