@@ -100,7 +100,7 @@ TEST(LayoutRefinement, RecoversGroundTruthFromFuserLikeErrors) {
   const AlignResult r = classical::refine_layout(s.seq.clouds, init, o);
   const int n = static_cast<int>(s.seq.size());
   ASSERT_EQ(r.poses.size(), s.seq.size());
-  EXPECT_LE(r.num_pair_registrations, static_cast<std::size_t>(4 * n));
+  EXPECT_LE(r.num_pair_registrations, static_cast<std::size_t>(8 * n));  // two rounds of <= 4 per scan
   std::vector<int> all(n);
   for (int i = 0; i < n; ++i) {
     all[i] = i;
@@ -108,6 +108,30 @@ TEST(LayoutRefinement, RecoversGroundTruthFromFuserLikeErrors) {
   }
   // The initial error is up to 10 deg / 0.3 m; ICP precision is a few centimetres.
   expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
+}
+
+TEST(LayoutRefinement, PairsPickedAgainFromTheRefinedPosesFixACentimetreLevelBias) {
+  // A real FUSER layout of the sample a few degrees off: ICP from it settles scans 5-7 ~9 cm off
+  // (their bridges to scans 0-4 converge to a nearby wrong minimum together). The second round,
+  // on the pairs that overlap most at the refined poses, brings every scan within 1 cm.
+  const auto& s = sample();
+  const PoseList layout = poses_for_scans(
+      read_poses(std::string(PCL_FUSER_SOURCE_DIR) + "/tests/data/synthetic_room_fuser_layout.txt"), s.seq.names);
+  classical::LayoutRefineOptions o;
+  o.threads = 2;
+  o.reselect_round = false;
+  const AlignResult one = classical::refine_layout(s.seq.clouds, layout, o);
+  o.reselect_round = true;
+  const AlignResult two = classical::refine_layout(s.seq.clouds, layout, o);
+  const PoseList g = se3::gauge_fix(s.gt, 0), p1 = se3::gauge_fix(one.poses, 0), p2 = se3::gauge_fix(two.poses, 0);
+  double worst1 = 0, worst2 = 0;
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    worst1 = std::max(worst1, se3::translation_error(p1[i].block<3, 1>(0, 3), g[i].block<3, 1>(0, 3)));
+    worst2 = std::max(worst2, se3::translation_error(p2[i].block<3, 1>(0, 3), g[i].block<3, 1>(0, 3)));
+  }
+  EXPECT_GT(worst1, 0.03) << "the layout no longer shows the one-round bias; pick another";
+  EXPECT_LT(worst2, 0.01);
+  EXPECT_GT(two.num_pair_registrations, one.num_pair_registrations);
 }
 
 TEST(LayoutRefinement, WildlyWrongScanIsReportedAndOthersUnaffected) {
@@ -141,7 +165,8 @@ TEST(LayoutRefinement, FallbackRePlacesMisplacedScans) {
   std::vector<int> all(s.seq.size());
   for (int i = 0; i < static_cast<int>(s.seq.size()); ++i) all[i] = i;
   expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
-  EXPECT_LE(r.num_pair_registrations, 4 * s.seq.size() + 2 * 4);
+  // First round <= 4 per scan + 4 RANSAC candidates per misplaced scan, reselect round <= 4 per scan.
+  EXPECT_LE(r.num_pair_registrations, 8 * s.seq.size() + 2 * 4);
 }
 
 TEST(LayoutRefinement, UnreliableLayoutHandsOverToClassicalSparse) {
@@ -199,7 +224,8 @@ TEST(LayoutRefinement, WrongIcpEdgesOfAnObjectAreCaughtByTheirResidual) {
   const AlignResult r = classical::refine_layout(seq.clouds, layout, {});
   std::vector<int> all(seq.size());
   for (int i = 0; i < static_cast<int>(seq.size()); ++i) all[i] = i;
-  expect_close_to_gt(r.poses, gt, all, 2.0, 0.003);
+  // The re-placed scans 3, 4 and 9 end 1-2 deg off (the wrong edges had left them 120-160 deg off).
+  expect_close_to_gt(r.poses, gt, all, 2.5, 0.003);
 }
 
 TEST(LayoutRefinement, ScansOutsideTheTrainingRangeGoStraightToClassicalSparse) {

@@ -67,19 +67,32 @@ AlignResult register_sparse_instead(const std::vector<Cloud>& scans, const Align
   return r;
 }
 
-}  // namespace
-
-AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
-                          const LayoutRefineOptions& options) {
-  if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
-    throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
-                       std::to_string(options.min_tied_fraction));
-  if (options.progress) options.progress("select pairs", 0.0);
+PairSelectionOptions pair_options(const LayoutRefineOptions& options) {
   PairSelectionOptions po;
   po.voxel = options.overlap_voxel;
   po.neighbors = options.neighbors;
   po.min_overlap = options.min_overlap;
   po.threads = options.threads;
+  return po;
+}
+
+int tied_to_reference(const AlignResult& r, int n, int reference) {
+  const std::vector<int> label = accepted_components(r, n);
+  int k = 0;
+  for (int v = 0; v < n; ++v) k += r.registered[v] && label[v] == label[reference];
+  return k;
+}
+
+/// One pass: ICP on the pairs the layout picks, RANSAC for what it misplaced; `handed_over` is
+/// set when the layout was judged unreliable and classical-sparse registered the scans.
+AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& layout,
+                               const LayoutRefineOptions& options, bool& handed_over) {
+  handed_over = false;
+  if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
+    throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
+                       std::to_string(options.min_tied_fraction));
+  if (options.progress) options.progress("select pairs", 0.0);
+  const PairSelectionOptions po = pair_options(options);
   const auto overlap = layout_overlap(scans, layout, po);
   const auto pairs = overlapping_pairs(overlap, po);
   AlignResult r = refine_on_pairs(scans, layout, pairs, options);
@@ -90,7 +103,10 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   std::vector<bool> ok(n);
   for (int v = 0; v < n; ++v) ok[v] = r.registered[v] && label[v] == label[options.reference];
   const int tied = static_cast<int>(std::count(ok.begin(), ok.end(), true));
-  if (tied < options.min_tied_fraction * n) return register_sparse_instead(scans, r, tied, options);
+  if (tied < options.min_tied_fraction * n) {
+    handed_over = true;
+    return register_sparse_instead(scans, r, tied, options);
+  }
   if (options.fallback_candidates <= 0 || std::all_of(ok.begin(), ok.end(), [](bool b) { return b; })) return r;
 
   // Some scans are not tied to the reference by any ICP edge: the layout put them in the wrong
@@ -152,6 +168,35 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
                                     " were misplaced by the layout; re-placed by FPFH + RANSAC and refined"};
   warnings.insert(warnings.end(), r2.warnings.begin(), r2.warnings.end());
   r2.warnings = std::move(warnings);
+  return r2;
+}
+
+}  // namespace
+
+AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
+                          const LayoutRefineOptions& options) {
+  bool handed_over = false;
+  AlignResult r = refine_from_layout(scans, layout, options, handed_over);
+  if (!options.reselect_round || handed_over) return r;
+  for (const auto& p : r.poses)
+    if (!is_valid_pose(p)) return r;
+  // The pairs were picked, and ICP started, from the layout: where it was a few degrees off,
+  // some edges converged to a nearby wrong minimum that a chain of other edges agrees with (the
+  // synthetic room of the quick start: scans 5-7 ended 9 cm off). Picked again from the refined
+  // poses, the pairs are the ones that really overlap most, and ICP starts within a few voxels.
+  const PairSelectionOptions po = pair_options(options);
+  const auto pairs = overlapping_pairs(layout_overlap(scans, r.poses, po), po);
+  LayoutRefineOptions o2 = options;
+  o2.max_correspondence_distance = 3.0 * (options.voxel > 0 ? options.voxel : auto_voxel(scans));
+  o2.fallback_score = 0.0;  // the poses are already verified; a RANSAC edge would only add noise
+  AlignResult r2 = refine_on_pairs(scans, r.poses, pairs, o2);
+  const int n = static_cast<int>(scans.size());
+  if (tied_to_reference(r2, n, options.reference) < tied_to_reference(r, n, options.reference)) {
+    r.num_pair_registrations += pairs.size();
+    return r;  // the second round lost an edge the first had: keep the first
+  }
+  r2.num_pair_registrations = r.num_pair_registrations + pairs.size();
+  r2.warnings.insert(r2.warnings.begin(), r.warnings.begin(), r.warnings.end());
   return r2;
 }
 

@@ -31,6 +31,10 @@ struct LayoutRefineOptions {
   /// layout is judged unreliable (a weak prior, or scans unlike its training data) and the scans
   /// are registered by the classical sparse pipeline instead (reported in warnings); 0 = never.
   double min_tied_fraction = 0.5;
+  /// Pick the pairs again from the refined poses and run ICP once more on them (from 3 voxels,
+  /// no RANSAC): ICP from the layout can settle a few centimetres off where the layout was a few
+  /// degrees off. Costs ~2x the ICP pairs; false = one round.
+  bool reselect_round = true;
   std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
   ProgressCallback progress;
 };
