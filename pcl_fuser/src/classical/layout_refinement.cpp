@@ -83,11 +83,10 @@ int tied_to_reference(const AlignResult& r, int n, int reference) {
   return k;
 }
 
-/// One pass: ICP on the pairs the layout picks, RANSAC for what it misplaced; `handed_over` is
-/// set when the layout was judged unreliable and classical-sparse registered the scans.
+/// One pass: ICP on the pairs the layout picks, RANSAC for what it misplaced, classical-sparse
+/// if the layout was judged unreliable.
 AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& layout,
-                               const LayoutRefineOptions& options, bool& handed_over) {
-  handed_over = false;
+                               const LayoutRefineOptions& options) {
   if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
     throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
                        std::to_string(options.min_tied_fraction));
@@ -103,10 +102,7 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   std::vector<bool> ok(n);
   for (int v = 0; v < n; ++v) ok[v] = r.registered[v] && label[v] == label[options.reference];
   const int tied = static_cast<int>(std::count(ok.begin(), ok.end(), true));
-  if (tied < options.min_tied_fraction * n) {
-    handed_over = true;
-    return register_sparse_instead(scans, r, tied, options);
-  }
+  if (tied < options.min_tied_fraction * n) return register_sparse_instead(scans, r, tied, options);
   if (options.fallback_candidates <= 0 || std::all_of(ok.begin(), ok.end(), [](bool b) { return b; })) return r;
 
   // Some scans are not tied to the reference by any ICP edge: the layout put them in the wrong
@@ -175,15 +171,16 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
 
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options) {
-  bool handed_over = false;
-  AlignResult r = refine_from_layout(scans, layout, options, handed_over);
-  if (!options.reselect_round || handed_over) return r;
+  AlignResult r = refine_from_layout(scans, layout, options);
+  if (!options.reselect_round) return r;
   for (const auto& p : r.poses)
     if (!is_valid_pose(p)) return r;
   // The pairs were picked, and ICP started, from the layout: where it was a few degrees off,
   // some edges converged to a nearby wrong minimum that a chain of other edges agrees with (the
   // synthetic room of the quick start: scans 5-7 ended 9 cm off). Picked again from the refined
   // poses, the pairs are the ones that really overlap most, and ICP starts within a few voxels.
+  // After a hand-over to classical-sparse this helps too (its edges come from RANSAC + ICP on
+  // a descriptor-picked graph): synth_30 median RE / TE 0.67 deg / 2.3 cm -> 0.27 / 1.0.
   const PairSelectionOptions po = pair_options(options);
   const auto pairs = overlapping_pairs(layout_overlap(scans, r.poses, po), po);
   LayoutRefineOptions o2 = options;

@@ -1,8 +1,9 @@
 #pragma once
 // The geometric half of fuser+icp: from an approximate layout (FUSER / FUSER-DF poses), pick the
 // pairs whose placed scans overlap (k best partners + a spanning tree, O(N k) pairs) and refine
-// only those with ICP, then synchronise robustly. No quadratic graph: RANSAC runs only for the
-// scans no ICP edge ties to the reference (the layout misplaced them), against a few partners.
+// only those with ICP, then synchronise robustly; then pick the pairs again from the refined
+// poses and run that ICP round once more. No quadratic graph: RANSAC runs only for the scans no
+// ICP edge ties to the reference (the layout misplaced them), against a few partners.
 #include <cstdint>
 #include <vector>
 
@@ -42,7 +43,8 @@ struct LayoutRefineOptions {
 /// Refines `layout` (scan -> world, any gauge). Scans whose candidate edges all fail go through the
 /// fallback; if that fails too they keep their layout pose (reported in warnings). A layout that
 /// ICP cannot tie together at all (see min_tied_fraction) hands over to classical-sparse.
-/// result.num_pair_registrations = ICP pairs + fallback RANSAC pairs (+ the sparse graph's pairs).
+/// result.num_pair_registrations = ICP pairs of both rounds + fallback RANSAC pairs (+ the sparse
+/// graph's pairs).
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options);
 
