@@ -335,8 +335,20 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
   pre.voxel = voxel;
   pre.threads = opt.threads;
   pre.compute_features = false;  // FPFH only for the scans a fallback needs (below)
-  if (opt.progress) opt.progress("preprocess", 0.0);
-  const auto feats = preprocess_scans(scans, pre);
+  std::vector<ScanFeatures> own;
+  const std::vector<ScanFeatures>* shared = nullptr;
+  if (opt.preprocessed && opt.preprocessed->voxel == voxel && opt.preprocessed->scans.size() == scans.size()) {
+    shared = &opt.preprocessed->scans;
+  } else {
+    if (opt.progress) opt.progress("preprocess", 0.0);
+    own = preprocess_scans(scans, pre);
+    if (opt.preprocessed) {
+      opt.preprocessed->voxel = voxel;
+      opt.preprocessed->scans = std::move(own);
+      shared = &opt.preprocessed->scans;
+    }
+  }
+  const std::vector<ScanFeatures>& feats = shared ? *shared : own;
 
   // Coarse-to-fine stages: halve the distance (and the source stride) down to 1.5 voxels.
   const double d0 = opt.max_correspondence_distance > 0 ? opt.max_correspondence_distance : 10.0 * voxel;

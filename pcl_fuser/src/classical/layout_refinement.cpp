@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <map>
+#include <memory>
 #include <sstream>
 
 #include "pcl_fuser/classical/classical_pipeline.hpp"
@@ -24,7 +25,8 @@ std::vector<std::pair<int, int>> overlapping_pairs(const std::vector<std::vector
 }
 
 AlignResult refine_on_pairs(const std::vector<Cloud>& scans, const PoseList& layout,
-                            const std::vector<std::pair<int, int>>& pairs, const LayoutRefineOptions& options) {
+                            const std::vector<std::pair<int, int>>& pairs, const LayoutRefineOptions& options,
+                            const std::shared_ptr<PreprocessedScans>& preprocessed) {
   RefineOptions ro;
   ro.voxel = options.voxel;
   ro.threads = options.threads;
@@ -34,6 +36,7 @@ AlignResult refine_on_pairs(const std::vector<Cloud>& scans, const PoseList& lay
   ro.global_fallback_score = options.fallback_score;
   ro.seed = options.seed;
   ro.progress = options.progress;
+  ro.preprocessed = preprocessed;
   return refine_with_pairs(scans, layout, pairs, ro);
 }
 
@@ -86,7 +89,8 @@ int tied_to_reference(const AlignResult& r, int n, int reference) {
 /// One pass: ICP on the pairs the layout picks, RANSAC for what it misplaced, classical-sparse
 /// if the layout was judged unreliable.
 AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& layout,
-                               const LayoutRefineOptions& options) {
+                               const LayoutRefineOptions& options,
+                               const std::shared_ptr<PreprocessedScans>& preprocessed) {
   if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
     throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
                        std::to_string(options.min_tied_fraction));
@@ -94,7 +98,7 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   const PairSelectionOptions po = pair_options(options);
   const auto overlap = layout_overlap(scans, layout, po);
   const auto pairs = overlapping_pairs(overlap, po);
-  AlignResult r = refine_on_pairs(scans, layout, pairs, options);
+  AlignResult r = refine_on_pairs(scans, layout, pairs, options, preprocessed);
   r.num_pair_registrations = pairs.size();
   const int n = static_cast<int>(scans.size());
   // Tied = registered and connected to the reference by accepted ICP edges.
@@ -158,7 +162,7 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   pairs2.insert(pairs2.end(), more.begin(), more.end());
   std::sort(pairs2.begin(), pairs2.end());
   pairs2.erase(std::unique(pairs2.begin(), pairs2.end()), pairs2.end());
-  AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options);
+  AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options, preprocessed);
   r2.num_pair_registrations = r.num_pair_registrations + pairs2.size();
   std::vector<std::string> warnings{"scan(s)" + placed.str() +
                                     " were misplaced by the layout; re-placed by FPFH + RANSAC and refined"};
@@ -171,7 +175,8 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
 
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options) {
-  AlignResult r = refine_from_layout(scans, layout, options);
+  const auto preprocessed = std::make_shared<PreprocessedScans>();  // both rounds, same voxel
+  AlignResult r = refine_from_layout(scans, layout, options, preprocessed);
   if (!options.reselect_round) return r;
   for (const auto& p : r.poses)
     if (!is_valid_pose(p)) return r;
@@ -186,7 +191,7 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   LayoutRefineOptions o2 = options;
   o2.max_correspondence_distance = 3.0 * (options.voxel > 0 ? options.voxel : auto_voxel(scans));
   o2.fallback_score = 0.0;  // the poses are already verified; a RANSAC edge would only add noise
-  AlignResult r2 = refine_on_pairs(scans, r.poses, pairs, o2);
+  AlignResult r2 = refine_on_pairs(scans, r.poses, pairs, o2, preprocessed);
   const int n = static_cast<int>(scans.size());
   if (tied_to_reference(r2, n, options.reference) < tied_to_reference(r, n, options.reference)) {
     r.num_pair_registrations += pairs.size();

@@ -10,11 +10,13 @@
 //     edges -> robust synchronisation -> joint multiview ICP; scans whose edges all fail keep
 //     their initial pose (reported).
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "pcl_fuser/classical/free_space.hpp"
+#include "pcl_fuser/classical/preprocess.hpp"
 #include "pcl_fuser/core/result.hpp"
 #include "pcl_fuser/core/types.hpp"
 
@@ -42,6 +44,12 @@ struct ClassicalOptions {
 /// (fewer than 2 scans, a scan without finite points, bad reference/graph/voxel).
 AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalOptions& opt);
 
+/// Scans preprocessed for ICP (no FPFH) at one voxel size; see RefineOptions::preprocessed.
+struct PreprocessedScans {
+  double voxel = 0.0;
+  std::vector<ScanFeatures> scans;
+};
+
 struct RefineOptions {
   double voxel = 0.0;                        ///< metres; 0 = auto_voxel
   int threads = 0;
@@ -59,6 +67,9 @@ struct RefineOptions {
   std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
   FreeSpaceCheck free_space;                 ///< see free_space.hpp; max_violation >= 1 turns it off
   std::string robust_loss = "cauchy";
+  /// Calls that refine the same scans at the same voxel can share their preprocessing: the first
+  /// call given an empty cache fills it, later calls reuse it (fuser+icp refines twice).
+  std::shared_ptr<PreprocessedScans> preprocessed;
   ProgressCallback progress;
 };
 
