@@ -21,7 +21,7 @@ def test_shipped_file_is_f16_small_and_has_its_role(name, role):
     from fuser_train.safetensors_io import load_file
     path = MODELS / name
     assert path.stat().st_size < 30 * 1024 * 1024
-    tensors, meta = load_file(str(path))
+    tensors, _ = load_file(str(path))
     assert {str(t.dtype) for t in tensors.values()} == {"float16"}
     model, got = load_model(str(path))
     assert got == role and model.cfg.name == "small"
