@@ -393,3 +393,33 @@ def test_surrogate_training_rejects_bad_setups(tiny_prior, tmp_path):
         train_surrogate(_surrogate_args(tiny_prior, tmp_path / "r", 1, "--pool", "2"), room_sequence)
     with pytest.raises(ValueError, match="resume"):
         train_surrogate(_surrogate_args(tiny_prior, tmp_path / "none", 1, "--resume"), room_sequence)
+
+
+def test_surrogate_run_continues_from_an_exported_surrogate(tiny_prior, tmp_path):
+    """--init-weights: a fresh run starts from a shipped surrogate's weights, not from the prior."""
+    import torch
+    from fuser_train.config import ModelConfig
+    from fuser_train.export import save_model
+    from fuser_train.model import Fuser
+    from fuser_train.safetensors_io import load_file
+    from fuser_train.train_surrogate import train_surrogate
+    torch.manual_seed(1)
+    start = tmp_path / "start.safetensors"
+    save_model(Fuser(ModelConfig.tiny()), str(start), role="surrogate")
+    res = train_surrogate(_surrogate_args(tiny_prior, tmp_path / "r", 0, "--init-weights", str(start)),
+                          room_sequence)
+    got, meta = load_file(res["out"])
+    want, _ = load_file(str(start))
+    assert meta["fuser_role"] == "surrogate"
+    for k in want:
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+
+    with pytest.raises(ValueError, match="expected 'surrogate'"):
+        train_surrogate(_surrogate_args(tiny_prior, tmp_path / "p", 0, "--init-weights", str(tiny_prior)),
+                        room_sequence)
+    with pytest.raises(ValueError, match="cannot be combined"):
+        train_surrogate(_surrogate_args(tiny_prior, tmp_path / "r", 1, "--resume", "--init-weights", str(start)),
+                        room_sequence)
+    with pytest.raises(ValueError, match="no such file"):
+        train_surrogate(_surrogate_args(tiny_prior, tmp_path / "m", 0, "--init-weights", str(tmp_path / "x")),
+                        room_sequence)

@@ -3,6 +3,9 @@
   PYTHONPATH=training python3 -m fuser_train.train_surrogate --prior prior.safetensors \
       --run training/runs/s1 --minutes 60 [--resume] [--out surrogate.safetensors] [train.py options]
 
+--init-weights S starts a new run from an exported surrogate S instead of the prior (a fresh
+optimiser): how training continues in a checkout that has the shipped file but not the run.
+
 The surrogate has the prior's architecture and starts from its weights. Each training sequence
 goes through the frozen prior (pose head, on the raw scans); the forward process of
 fuser_train.diffusion then draws t in 1..--train-steps, the noisy state T_t around the prior's
@@ -81,11 +84,26 @@ def build_surrogate_parser():
     return ap
 
 
-def init_run_from_prior(args, prior: Fuser) -> None:
-    """Writes RUN/ckpt.pt at step 0 with the prior's weights and a fresh optimiser, in the format
-    (and with the data-stream seed) train.py starts a fresh run with, so train(--resume) picks it up."""
+def load_start_weights(path: str, prior: Fuser) -> Fuser:
+    """--init-weights: an exported surrogate (e.g. the shipped one) to continue training from in a
+    fresh run; it must have the prior's architecture."""
+    if not Path(path).is_file():
+        raise ValueError(f"--init-weights: no such file {path}")
+    model, role = load_model(path)
+    if role != "surrogate":
+        raise ValueError(f"--init-weights {path}: fuser_role '{role}', expected 'surrogate'")
+    if model.cfg != prior.cfg:
+        raise ValueError(f"--init-weights {path}: config {model.cfg.name} differs from the prior's "
+                         f"({prior.cfg.name})")
+    return model
+
+
+def init_run_from_prior(args, prior: Fuser, start: Optional[Fuser] = None) -> None:
+    """Writes RUN/ckpt.pt at step 0 with the prior's weights (or start's) and a fresh optimiser, in
+    the format (and with the data-stream seed) train.py starts a fresh run with, so train(--resume)
+    picks it up."""
     model = Fuser(prior.cfg, ls_init=args.ls_init)
-    model.load_state_dict(prior.state_dict())
+    model.load_state_dict((start or prior).state_dict())
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     run = Path(args.run)
     run.mkdir(parents=True, exist_ok=True)
@@ -106,6 +124,8 @@ def train_surrogate(args, base_generator: Optional[Callable] = None, log=print) 
         raise ValueError(f"--gamma must be >= 0, got {args.gamma}")
     prior = load_prior(args.prior)
     ckpt = Path(args.run) / "ckpt.pt"
+    if args.init_weights and args.resume:
+        raise ValueError("--init-weights starts a new run: it cannot be combined with --resume")
     if args.resume:
         if not ckpt.exists():
             raise ValueError(f"--resume: no checkpoint at {ckpt}")
@@ -114,11 +134,14 @@ def train_surrogate(args, base_generator: Optional[Callable] = None, log=print) 
     else:
         if ckpt.exists():
             raise ValueError(f"{ckpt} exists: pass --resume to continue it or choose a new --run")
-        init_run_from_prior(args, prior)
-        log(f"surrogate initialised from prior {args.prior} (config {prior.cfg.name})")
+        start = load_start_weights(args.init_weights, prior) if args.init_weights else None
+        init_run_from_prior(args, prior, start)
+        log(f"surrogate initialised from {args.init_weights or 'prior ' + args.prior} "
+            f"(config {prior.cfg.name})")
     base = base_generator or default_generator(json.loads(args.synth_settings))
     gen = SurrogateSequences(base, prior, args.train_steps, args.gamma)
-    res = train(argparse.Namespace(**{**vars(args), "resume": True}), generator=gen, log=log)
+    res = train(argparse.Namespace(**{**vars(args), "resume": True, "init_weights": None}),
+                generator=gen, log=log)
 
     out = Path(args.out) if args.out else Path(args.run) / "surrogate.safetensors"
     model = load_checkpoint_model(str(ckpt))
