@@ -1,6 +1,7 @@
 """REPORT.md and the ECDF plots from the run records (every number is read from them)."""
 import math
 import os
+import sys
 
 NO_MODEL = "no trained model"
 ROT_T = ("3", "5", "10", "30", "45")
@@ -111,7 +112,13 @@ def scaling_table(scaling):
 
 
 def ecdf_plot(dataset, runs, path):
-    import matplotlib
+    """Draws the RE / TE ECDFs; returns how many runs it drew (0 without matplotlib)."""
+    try:
+        import matplotlib
+    except ImportError:
+        print(f"bench: matplotlib not installed (apt-get install python3-matplotlib); no ECDF plot for {dataset}",
+              file=sys.stderr)
+        return 0
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np

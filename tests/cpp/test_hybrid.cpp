@@ -276,3 +276,51 @@ TEST(PointToPlaneIcp, KeepsUnobservedDirectionsAtTheInitialPose) {
   EXPECT_NEAR(r.T(1, 3), -0.05, 1e-3);
   EXPECT_NEAR(r.T(2, 3), 0.0, 3e-3);
 }
+
+namespace {
+
+double mean_translation_error(const PoseList& pred, const PoseList& gt) {
+  const PoseList g = se3::gauge_fix(gt, 0), p = se3::gauge_fix(pred, 0);
+  double sum = 0;
+  for (std::size_t i = 0; i < g.size(); ++i) sum += se3::translation_error(p[i].block<3, 1>(0, 3), g[i].block<3, 1>(0, 3));
+  return sum / static_cast<double>(g.size());
+}
+
+}  // namespace
+
+TEST(ReselectAndRefine, TightensClassicalSparseOnRealRgbdFrames) {
+  // classical-sparse's edges come from RANSAC on descriptor-picked pairs; ICP again on the pairs
+  // that overlap most at its poses takes clip10's median TE from 1.25 to 0.83 cm (bench).
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/3dmatch_toolbox_rgbd_clip10";
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  const ScanSequence seq = load_scan_folder(dir);
+  const PoseList gt = load_ground_truth(dir, seq.names);
+  classical::ClassicalOptions co;
+  co.graph = "sparse";
+  co.threads = 2;
+  const AlignResult first = classical::register_classical(seq.clouds, co);
+  classical::LayoutRefineOptions lo;
+  lo.threads = 2;
+  lo.overlap_voxel = 4.0 * classical::auto_voxel(seq.clouds);
+  const AlignResult second = classical::reselect_and_refine(seq.clouds, first, lo);
+  const double e1 = mean_translation_error(first.poses, gt), e2 = mean_translation_error(second.poses, gt);
+  std::printf("[reselect] clip10 mean TE %.2f -> %.2f cm, pairs %zu -> %zu\n", 100 * e1, 100 * e2,
+              first.num_pair_registrations, second.num_pair_registrations);
+  EXPECT_LT(e2, 0.85 * e1);
+  EXPECT_GT(second.num_pair_registrations, first.num_pair_registrations);
+
+  // The method classical-sparse runs that round.
+  AlignOptions ao;
+  ao.method = "classical-sparse";
+  ao.threads = 2;
+  const AlignResult via_api = align_scans(seq.clouds, ao);
+  EXPECT_EQ(via_api.num_pair_registrations, second.num_pair_registrations);
+  EXPECT_LT(mean_translation_error(via_api.poses, gt), 0.85 * e1);
+
+  // Nothing to start from: an invalid pose returns the input unchanged.
+  AlignResult broken = first;
+  broken.poses[3] = invalid_pose();
+  const AlignResult same = classical::reselect_and_refine(seq.clouds, broken, lo);
+  EXPECT_EQ(same.num_pair_registrations, broken.num_pair_registrations);
+  EXPECT_FALSE(is_valid_pose(same.poses[3]));
+}

@@ -173,33 +173,40 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
 
 }  // namespace
 
+AlignResult reselect_and_refine(const std::vector<Cloud>& scans, const AlignResult& first,
+                                const LayoutRefineOptions& options,
+                                const std::shared_ptr<PreprocessedScans>& preprocessed) {
+  for (const auto& p : first.poses)
+    if (!is_valid_pose(p)) return first;
+  // The first pairs were picked, and ICP started, from a layout: where it was a few degrees off,
+  // some edges converged to a nearby wrong minimum that a chain of other edges agrees with (the
+  // synthetic room of the quick start: scans 5-7 ended 9 cm off). Picked again from the refined
+  // poses, the pairs are the ones that really overlap most, and ICP starts within a few voxels.
+  // After classical-sparse this helps too (its edges come from RANSAC + ICP on a
+  // descriptor-picked graph): synth_30 median RE / TE 0.67 deg / 2.32 cm -> 0.29 / 1.05.
+  const PairSelectionOptions po = pair_options(options);
+  const auto pairs = overlapping_pairs(layout_overlap(scans, first.poses, po), po);
+  LayoutRefineOptions o2 = options;
+  o2.max_correspondence_distance = 3.0 * (options.voxel > 0 ? options.voxel : auto_voxel(scans));
+  o2.fallback_score = 0.0;  // the poses are already verified; a RANSAC edge would only add noise
+  AlignResult r2 = refine_on_pairs(scans, first.poses, pairs, o2, preprocessed ? preprocessed
+                                                                             : std::make_shared<PreprocessedScans>());
+  const int n = static_cast<int>(scans.size());
+  if (tied_to_reference(r2, n, options.reference) < tied_to_reference(first, n, options.reference)) {
+    AlignResult r = first;
+    r.num_pair_registrations += pairs.size();
+    return r;  // the second round lost an edge the first had: keep the first
+  }
+  r2.num_pair_registrations = first.num_pair_registrations + pairs.size();
+  r2.warnings.insert(r2.warnings.begin(), first.warnings.begin(), first.warnings.end());
+  return r2;
+}
+
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options) {
   const auto preprocessed = std::make_shared<PreprocessedScans>();  // both rounds, same voxel
   AlignResult r = refine_from_layout(scans, layout, options, preprocessed);
-  if (!options.reselect_round) return r;
-  for (const auto& p : r.poses)
-    if (!is_valid_pose(p)) return r;
-  // The pairs were picked, and ICP started, from the layout: where it was a few degrees off,
-  // some edges converged to a nearby wrong minimum that a chain of other edges agrees with (the
-  // synthetic room of the quick start: scans 5-7 ended 9 cm off). Picked again from the refined
-  // poses, the pairs are the ones that really overlap most, and ICP starts within a few voxels.
-  // After a hand-over to classical-sparse this helps too (its edges come from RANSAC + ICP on
-  // a descriptor-picked graph): synth_30 median RE / TE 0.67 deg / 2.32 cm -> 0.29 / 1.05.
-  const PairSelectionOptions po = pair_options(options);
-  const auto pairs = overlapping_pairs(layout_overlap(scans, r.poses, po), po);
-  LayoutRefineOptions o2 = options;
-  o2.max_correspondence_distance = 3.0 * (options.voxel > 0 ? options.voxel : auto_voxel(scans));
-  o2.fallback_score = 0.0;  // the poses are already verified; a RANSAC edge would only add noise
-  AlignResult r2 = refine_on_pairs(scans, r.poses, pairs, o2, preprocessed);
-  const int n = static_cast<int>(scans.size());
-  if (tied_to_reference(r2, n, options.reference) < tied_to_reference(r, n, options.reference)) {
-    r.num_pair_registrations += pairs.size();
-    return r;  // the second round lost an edge the first had: keep the first
-  }
-  r2.num_pair_registrations = r.num_pair_registrations + pairs.size();
-  r2.warnings.insert(r2.warnings.begin(), r.warnings.begin(), r.warnings.end());
-  return r2;
+  return options.reselect_round ? reselect_and_refine(scans, r, options, preprocessed) : r;
 }
 
 }  // namespace pcl_fuser::classical

@@ -288,6 +288,17 @@ struct MultiviewRegistration::Impl {
     return poses;
   }
 
+  classical::LayoutRefineOptions layout_refine_options() const {
+    classical::LayoutRefineOptions lo;
+    lo.voxel = options.voxel;
+    lo.threads = options.threads;
+    lo.reference = options.reference;
+    lo.max_correspondence_distance = options.max_correspondence_distance;
+    lo.iterations = options.max_iterations;
+    lo.progress = options.progress;
+    return lo;
+  }
+
   AlignResult run(const std::vector<Cloud>& raw) {
     std::vector<std::string> precision;  // float32 precision warnings, attached to any error
     try {
@@ -329,19 +340,19 @@ struct MultiviewRegistration::Impl {
       c.progress = options.progress;
       auto warnings = std::move(r.warnings);
       r = classical::register_classical(scans, c);
+      // The sparse graph's edges start from RANSAC on few, descriptor-picked pairs; the pairs
+      // that really overlap most, picked from its poses, tighten it (see reselect_and_refine).
+      if (c.graph == "sparse") {
+        classical::LayoutRefineOptions lo = layout_refine_options();
+        lo.overlap_voxel = 4.0 * (options.voxel > 0 ? options.voxel : classical::auto_voxel(scans));  // any scale
+        r = classical::reselect_and_refine(scans, r, lo);
+      }
       r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
     } else {
       const PoseList layout = predict_layout(scans, r);
       if (m == "fuser+icp") {
-        classical::LayoutRefineOptions lo;
-        lo.voxel = options.voxel;
-        lo.threads = options.threads;
-        lo.reference = options.reference;
-        lo.max_correspondence_distance = options.max_correspondence_distance;
-        lo.iterations = options.max_iterations;
-        lo.progress = options.progress;
         auto warnings = std::move(r.warnings);
-        r = classical::refine_layout(scans, layout, lo);
+        r = classical::refine_layout(scans, layout, layout_refine_options());
         r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
       } else {
         r.poses = se3::gauge_fix(layout, options.reference);

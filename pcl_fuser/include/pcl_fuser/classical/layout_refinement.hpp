@@ -5,7 +5,10 @@
 // poses and run that ICP round once more. No quadratic graph: RANSAC runs only for the scans no
 // ICP edge ties to the reference (the layout misplaced them), against a few partners.
 #include <cstdint>
+#include <memory>
 #include <vector>
+
+#include "pcl_fuser/classical/classical_pipeline.hpp"
 
 #include "pcl_fuser/core/result.hpp"
 #include "pcl_fuser/core/types.hpp"
@@ -47,5 +50,13 @@ struct LayoutRefineOptions {
 /// graph's pairs).
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options);
+
+/// The second round on its own: picks the pairs again from `first`'s poses (any registration
+/// result, e.g. classical-sparse) and runs ICP on them from 3 voxels, no RANSAC; returns `first`
+/// unchanged (plus the pairs spent) if that ties fewer scans to the reference or a pose is
+/// invalid. `preprocessed` may hold the ICP preprocessing of an earlier round (null: computed).
+AlignResult reselect_and_refine(const std::vector<Cloud>& scans, const AlignResult& first,
+                                const LayoutRefineOptions& options,
+                                const std::shared_ptr<PreprocessedScans>& preprocessed = nullptr);
 
 }  // namespace pcl_fuser::classical
