@@ -183,7 +183,7 @@ AlignResult reselect_and_refine(const std::vector<Cloud>& scans, const AlignResu
   // synthetic room of the quick start: scans 5-7 ended 9 cm off). Picked again from the refined
   // poses, the pairs are the ones that really overlap most, and ICP starts within a few voxels.
   // After classical-sparse this helps too (its edges come from RANSAC + ICP on a
-  // descriptor-picked graph): synth_30 median RE / TE 0.67 deg / 2.32 cm -> 0.29 / 1.05.
+  // descriptor-picked graph): synth_30 median RE / TE 0.67 deg / 2.32 cm -> 0.29 / 0.99.
   const PairSelectionOptions po = pair_options(options);
   const auto pairs = overlapping_pairs(layout_overlap(scans, first.poses, po), po);
   LayoutRefineOptions o2 = options;

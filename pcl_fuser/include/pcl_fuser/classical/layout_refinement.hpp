@@ -9,7 +9,6 @@
 #include <vector>
 
 #include "pcl_fuser/classical/classical_pipeline.hpp"
-
 #include "pcl_fuser/core/result.hpp"
 #include "pcl_fuser/core/types.hpp"
 
