@@ -344,7 +344,8 @@ struct MultiviewRegistration::Impl {
       // that really overlap most, picked from its poses, tighten it (see reselect_and_refine).
       if (c.graph == "sparse") {
         classical::LayoutRefineOptions lo = layout_refine_options();
-        lo.overlap_voxel = 4.0 * (options.voxel > 0 ? options.voxel : classical::auto_voxel(scans));  // any scale
+        lo.voxel = options.voxel > 0 ? options.voxel : classical::auto_voxel(scans);  // resolved once
+        lo.overlap_voxel = 4.0 * lo.voxel;  // any scale
         r = classical::reselect_and_refine(scans, r, lo);
       }
       r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
