@@ -14,7 +14,7 @@
 //               [--reference K] [--threads N] [--merged FILE.ply] [--voxel M] [--quiet] INPUT...
 //   INPUT...        one data folder (scan_*.ply, else every *.ply / *.pcd, sorted by name; see
 //                   scan_io.hpp) or two or more cloud files (.ply / .pcd), in scan order.
-//   --method NAME   fuser (default), fuser-df, fuser+icp, classical-full, classical-sparse
+//   --method NAME   fuser+icp (default), fuser, fuser-df, classical-full, classical-sparse
 //                   (AlignOptions::method).
 //   --model FILE    prior weights (.safetensors); default: the shipped model.
 //   --surrogate FILE  FUSER-DF surrogate weights; default: the shipped one.
