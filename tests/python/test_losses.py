@@ -110,3 +110,14 @@ def test_match_loss_rewards_features_that_name_the_same_place():
     m = torch.tensor([0, 1]).repeat_interleave(len(world))
     z = match_loss(same[: 2 * len(world)], sp_pos[: 2 * len(world)], m, lone)
     assert float(z["loss"]) == 0.0
+
+
+def test_trans_weight_scales_only_the_translation_term():
+    from fuser_train.losses import total_loss
+    rng, tg, P = _setup(3)
+    Q = _perturb(P, rng)
+    out = {"rot": torch.from_numpy(Q[:, :3, :3]), "t": torch.from_numpy(Q[:, :3, 3])}
+    a = total_loss(out, tg, world_weight=0.0)  # DESIGN section 3: w_t = 0.1
+    b = total_loss(out, tg, world_weight=0.0, trans_weight=1.0)
+    assert float(a["trans"]) > 0.01 and abs(float(a["trans"]) - float(b["trans"])) < 1e-12
+    assert abs(float(b["loss"]) - float(a["loss"]) - 0.9 * float(a["trans"])) < 1e-9

@@ -95,3 +95,12 @@ def test_validator_identity_baseline_matches_the_metrics():
     want = pooled_metrics([(np.repeat(np.eye(4)[None], len(s.poses), 0), s.poses) for s in seqs])
     assert v.identity["synthetic"]["RR"] == want["RR"]
     assert v.identity["synthetic"]["RE_median"] == want["RE_median"]
+
+
+def test_absurd_loss_weights_are_refused(tmp_path):
+    for flag, value in (("--trans-weight", "-1"), ("--match-weight", "nan"), ("--world-weight", "inf")):
+        try:
+            train(_args(tmp_path, "--steps", "0", flag, value), generator=_gen, log=lambda *_: None)
+            raise AssertionError(f"{flag} {value} was accepted")
+        except ValueError as e:
+            assert flag in str(e) and "finite and >= 0" in str(e), str(e)

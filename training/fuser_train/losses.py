@@ -151,8 +151,9 @@ def match_loss(feat: torch.Tensor, sp_pos: torch.Tensor, sp_scan: torch.Tensor, 
 
 
 def total_loss(out: Dict[str, torch.Tensor], tg: Targets, world_weight: float = 0.3,
-               world_alpha: float = 0.05, match_weight: float = 0.0) -> Dict[str, torch.Tensor]:
-    parts = pose_loss(out["rot"], out["t"], tg)
+               world_alpha: float = 0.05, match_weight: float = 0.0,
+               trans_weight: float = 0.1) -> Dict[str, torch.Tensor]:
+    parts = pose_loss(out["rot"], out["t"], tg, w_t=trans_weight)
     total = parts["loss"]
     if match_weight > 0 and "match_feat" in out:
         mm = match_loss(out["match_feat"], out["sp_pos"], out["sp_scan"], tg)

@@ -60,6 +60,8 @@ def build_parser():
     ap.add_argument("--ls-init", type=float, default=0.1, help="LayerScale init (pi3 uses 0.01)")
     ap.add_argument("--world-weight", type=float, default=0.3, help="weight of the world-head loss (0 = off)")
     ap.add_argument("--world-alpha", type=float, default=0.05, help="confidence regulariser alpha")
+    ap.add_argument("--trans-weight", type=float, default=0.1,
+                    help="weight w_t of the translation term L_t of the pose loss (DESIGN section 3: 0.1)")
     ap.add_argument("--match-weight", type=float, default=0.0,
                     help="weight of the superpoint matching loss on the cross-scan features (0 = off)")
     ap.add_argument("--aug-scan-rot", type=float, default=20.0, help="per-scan random rotation, max degrees")
@@ -130,6 +132,10 @@ def train(args, generator=None, log=print):
 
     cfg = ModelConfig.preset(args.config)
     ck = None
+    for name in ("trans_weight", "world_weight", "match_weight"):
+        w = getattr(args, name)
+        if not (np.isfinite(w) and w >= 0):
+            raise ValueError(f"--{name.replace('_', '-')} must be finite and >= 0, got {w}")
     if args.init_weights and (args.resume or args.init_from_pi3):
         raise ValueError("--init-weights cannot be combined with --resume or --init-from-pi3")
     init_model = None
@@ -194,7 +200,7 @@ def train(args, generator=None, log=print):
             g["lr"] = lr
         model.train()
         out = model(batch)
-        parts = total_loss(out, tg, args.world_weight, args.world_alpha, args.match_weight)
+        parts = total_loss(out, tg, args.world_weight, args.world_alpha, args.match_weight, args.trans_weight)
         opt.zero_grad(set_to_none=True)
         parts["loss"].backward()
         gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), args.clip if args.clip > 0 else float("inf"))
