@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
         .option("png", "FILE.png", "write a top and side view of the merged cloud")
         .option("voxel", "M", "front-end voxel leaf size in metres (default: the method's)", "0")
         .option("max-points", "N", "cap on points per scan (seeded subsample), 0 = none", "0")
-        .option("steps", "N", "FUSER-DF diffusion steps", "10")
+        .option("steps", "N", "FUSER-DF diffusion steps", "5")
         .option("seed", "S", "seed for every random choice", "0")
         .flag("timings", "print the wall time of each stage (reading, network, pairs, ...)")
         .flag("quiet", "print nothing but errors")

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "pcl_fuser/core/error.hpp"
+#include "pcl_fuser/core/result.hpp"
 #include "pcl_fuser/core/se3.hpp"
 #include "pcl_fuser/engine/diffusion_model.hpp"
 #include "pcl_fuser/engine/diffusion_sampler.hpp"
@@ -222,14 +223,15 @@ TEST(DiffusionSampler, RejectsBadInput) {
   EXPECT_THROW(engine::refine(s.scans, s.prior, nan_out, o), std::runtime_error);
 }
 
-TEST(DiffusionSampler, OracleReachesGroundTruthInTenSteps) {
+TEST(DiffusionSampler, OracleReachesGroundTruthInTheDefaultSteps) {
   for (unsigned seed : {3u, 4u, 5u}) {
     const Scene s = make_scene(seed, 5, 20.0, 0.5);
     const PairErrors before = relative_errors(s.prior, s.gt);
     ASSERT_GT(before.max_re, 5.0);  // the prior really is off
     Oracle oracle{&s.scans, s.gt, nullptr};
     const PoseList out = engine::refine(s.scans, s.prior, std::ref(oracle), {});
-    EXPECT_EQ(oracle.calls, 10);
+    EXPECT_EQ(oracle.calls, engine::DiffusionOptions{}.steps);  // one denoiser call per step
+    EXPECT_EQ(engine::DiffusionOptions{}.steps, AlignOptions{}.diffusion_steps);
     const PairErrors after = relative_errors(out, s.gt);
     EXPECT_LT(after.max_re, 0.01) << "seed " << seed;
     EXPECT_LT(after.max_te, 1e-4) << "seed " << seed;

@@ -143,7 +143,7 @@ def test_oracle_reaches_ground_truth(seed):
     assert rel_errors(prior, gt)[0].max() > 5.0
     oracle = Oracle(scans, gt)
     out = df.refine(scans, prior, oracle)
-    assert oracle.calls == 10
+    assert oracle.calls == df.INFER_STEPS == 5  # one denoiser call per reverse step
     re, te = rel_errors(out, gt)
     assert re.max() < 0.01 and te.max() < 1e-4
 

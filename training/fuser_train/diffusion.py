@@ -13,7 +13,7 @@ import numpy as np
 from .se3 import project_to_rotation, se3_exp, se3_inv, se3_log
 
 TRAIN_STEPS = 200     # T of the training schedule
-INFER_STEPS = 10      # T of the inference schedule (the chain's length)
+INFER_STEPS = 5       # T of the inference schedule (the chain's length; AlignOptions::diffusion_steps)
 GAMMA = 0.1           # noise scale, rad and m
 
 

@@ -33,7 +33,10 @@ struct AlignOptions {
   int threads = 0;               ///< 0 = all cores
   double voxel = 0.0;            ///< front-end voxel leaf size (m); 0 = the method's default
   std::size_t max_points_per_cloud = 0;  ///< 0 = no limit (random, seeded subsampling beyond)
-  int diffusion_steps = 10;      ///< FUSER-DF reverse steps
+  /// FUSER-DF reverse steps. 5, not DESIGN's 10: on the held-out 8-scan sequences Rot@3deg
+  /// 18.9 -> 24.3% and TE@0.05m 8.6 -> 9.6% at the same RR, lower median RE and TE on
+  /// clip10, rgbd_every7 and redkitchen, half the cost (models/MODEL_CARD.md, session 10).
+  int diffusion_steps = 5;
   bool diffusion_noise = false;  ///< FUSER-DF: inject sampling noise (off = deterministic)
   std::uint64_t seed = 0;        ///< for every random choice (RANSAC, subsampling, noise)
   int max_iterations = 0;        ///< refinement ICP iterations; 0 = method default

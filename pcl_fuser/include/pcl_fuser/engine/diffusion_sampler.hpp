@@ -14,7 +14,7 @@ namespace pcl_fuser::engine {
 using Denoiser = std::function<PoseList(const std::vector<Cloud>& moved_scans, int t)>;
 
 struct DiffusionOptions {
-  int steps = 10;           ///< reverse steps = T of the inference schedule
+  int steps = 5;            ///< reverse steps = T of the inference schedule (AlignOptions)
   bool noise = false;       ///< inject Exp(sqrt(beta~_t) gamma eps) between steps
   double gamma = 0.1;       ///< noise scale (rad and m), as in training
   std::uint64_t seed = 0;   ///< noise RNG seed
