@@ -3,6 +3,7 @@
 //   fuser_align --method fuser+icp --gt data/poses.txt --out poses.g2o --merged merged.ply data/
 #include <cstdio>
 #include <iostream>
+#include <string>
 
 #include "pcl_fuser/core/cli_args.hpp"
 #include "pcl_fuser/core/error.hpp"
@@ -53,7 +54,8 @@ int main(int argc, char** argv) {
   reexec_with_huge_pages(argv);
   return cli::run_cli("fuser_align", [&]() {
     cli::ArgParser args("fuser_align", "register N partially overlapping scans into one common frame");
-    args.option("method", "NAME", "fuser+icp | fuser | fuser-df | classical-full | classical-sparse", "fuser+icp")
+    args.option("method", "NAME", "fuser+icp | fuser | fuser-df | classical-full | classical-sparse",
+                AlignOptions{}.method)
         .option("model", "FILE", "FUSER prior weights (.safetensors); default: the shipped model")
         .option("surrogate", "FILE", "FUSER-DF surrogate weights; default: the shipped model")
         .option("out", "FILE", "write poses; format by extension: .txt .log .tum .json .g2o")
@@ -64,7 +66,7 @@ int main(int argc, char** argv) {
         .option("png", "FILE.png", "write a top and side view of the merged cloud")
         .option("voxel", "M", "front-end voxel leaf size in metres (default: the method's)", "0")
         .option("max-points", "N", "cap on points per scan (seeded subsample), 0 = none", "0")
-        .option("steps", "N", "FUSER-DF diffusion steps", "5")
+        .option("steps", "N", "FUSER-DF diffusion steps", std::to_string(AlignOptions{}.diffusion_steps))
         .option("seed", "S", "seed for every random choice", "0")
         .flag("timings", "print the wall time of each stage (reading, network, pairs, ...)")
         .flag("quiet", "print nothing but errors")
