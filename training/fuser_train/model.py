@@ -4,7 +4,7 @@ the residual stream is packed (all tokens of all scans), attention pads it per s
 blocks) or per sequence (odd blocks) and masks the padding."""
 import math
 from dataclasses import dataclass
-from typing import Dict, Optional
+from typing import Dict, List, Optional
 
 import numpy as np
 import torch
@@ -72,44 +72,37 @@ class Encoder(nn.Module):
 
 # ----------------------------------------------------------------------------- attention
 @dataclass
-class PadLayout:
-    """Where each packed token sits in a padded [groups, length] layout."""
-    flat: torch.Tensor   # int64 [T] = group * length + position
-    valid: torch.Tensor  # bool [groups, length]
-    groups: int
-    length: int
+class GroupLayout:
+    """Attention groups as consecutive ranges of the packed token order: group g owns tokens
+    [sum(counts[:g]), sum(counts[:g+1])). Scans, and the sequences made of them, are packed
+    contiguously, so both the per-scan and the per-sequence groups are ranges."""
+    counts: List[int]
 
 
-def make_layout(group_of_token: torch.Tensor, pos_in_group: torch.Tensor, groups: int) -> PadLayout:
-    length = int(pos_in_group.max()) + 1 if pos_in_group.numel() else 1
-    flat = group_of_token * length + pos_in_group
-    valid = torch.zeros(groups * length, dtype=torch.bool, device=flat.device)
-    valid[flat] = True
-    return PadLayout(flat, valid.view(groups, length), groups, length)
+def make_layout(group_of_token: torch.Tensor, groups: int) -> GroupLayout:
+    if group_of_token.numel() > 1 and bool((group_of_token[1:] < group_of_token[:-1]).any()):
+        raise ValueError("attention groups must be consecutive ranges of the packed tokens")
+    return GroupLayout(torch.bincount(group_of_token, minlength=groups).tolist())
 
 
-def masked_attention(q, k, v, layout: PadLayout):
-    """q, k, v packed [T, H, hd] -> packed [T, H*hd]; softmax(q k^T / sqrt(hd)) v per group."""
+def group_attention(q, k, v, layout: GroupLayout):
+    """q, k, v packed [T, H, hd] -> packed [T, H*hd]; softmax(q k^T / sqrt(hd)) v within each group.
+    One product per group instead of one padded, masked product: groups differ in length (2 to 12
+    scans per sequence), and padding to the longest costs quadratically in attention."""
     T, H, hd = q.shape
-    G, Lm = layout.groups, layout.length
-
-    def pad(a):
-        out = a.new_zeros(G * Lm, H, hd)
-        out = out.index_copy(0, layout.flat, a)
-        return out.view(G, Lm, H, hd).transpose(1, 2)  # [G, H, L, hd]
-
-    qp, kp, vp = pad(q), pad(k), pad(v)
-    keymask = layout.valid | ~layout.valid.any(dim=1, keepdim=True)  # empty groups: avoid NaN rows
-    if _HAS_SDPA:
-        o = F.scaled_dot_product_attention(qp, kp, vp, attn_mask=keymask[:, None, None, :])
-    else:
-        bias = torch.zeros(G, Lm, dtype=q.dtype, device=q.device).masked_fill(~keymask, float("-inf"))
-        bias = bias[:, None, :].expand(G, H, Lm).reshape(G * H, 1, Lm)
-        s = torch.baddbmm(bias, qp.reshape(G * H, Lm, hd), kp.reshape(G * H, Lm, hd).transpose(1, 2),
-                          alpha=hd ** -0.5)
-        o = torch.bmm(torch.softmax(s, dim=-1), vp.reshape(G * H, Lm, hd)).view(G, H, Lm, hd)
-    o = o.transpose(1, 2).reshape(G * Lm, H * hd)
-    return o.index_select(0, layout.flat)
+    outs = []
+    for qg, kg, vg in zip(q.split(layout.counts), k.split(layout.counts), v.split(layout.counts)):
+        if qg.shape[0] == 0:
+            continue
+        qh, kh, vh = qg.transpose(0, 1), kg.transpose(0, 1), vg.transpose(0, 1)  # [H, L, hd]
+        if _HAS_SDPA:
+            o = F.scaled_dot_product_attention(qh, kh, vh)
+        else:
+            s = torch.baddbmm(qh.new_zeros(()).expand(H, qh.shape[1], kh.shape[1]), qh, kh.transpose(1, 2),
+                              beta=0.0, alpha=hd ** -0.5)
+            o = torch.bmm(torch.softmax(s, dim=-1), vh)
+        outs.append(o.transpose(0, 1).reshape(qg.shape[0], H * hd))
+    return torch.cat(outs, 0) if outs else q.new_zeros(0, H * hd)
 
 
 class Attention(nn.Module):
@@ -123,13 +116,13 @@ class Attention(nn.Module):
         self.qk_norm = qk_norm
         self.proj = nn.Linear(dim, dim)
 
-    def forward(self, x, layout: PadLayout):
+    def forward(self, x, layout: GroupLayout):
         T, d = x.shape
         qkv = self.qkv(x).view(T, 3, self.heads, d // self.heads)
         q, k, v = qkv.unbind(1)
         if self.qk_norm:
             q, k = self.q_norm(q), self.k_norm(k)
-        return self.proj(masked_attention(q, k, v, layout))
+        return self.proj(group_attention(q, k, v, layout))
 
 
 class Mlp(nn.Module):
@@ -216,7 +209,7 @@ class PoseHead(nn.Module):
         self.fc_t = nn.Linear(d, 3)
         self.fc_rot = nn.Linear(d, 9)
 
-    def forward(self, h, intra: PadLayout, token_scan, is_sp, sp_count):
+    def forward(self, h, intra: GroupLayout, token_scan, is_sp, sp_count):
         h = self.proj_in(h)
         for blk in self.blocks:
             h = blk(h, intra)
@@ -298,19 +291,12 @@ class Fuser(nn.Module):
         token_scan = torch.empty(T, dtype=torch.int64, device=dev)
         token_scan[sp_tok] = sp_scan
         token_scan[reg_tok] = reg_scan
-        pos_in_scan = torch.empty(T, dtype=torch.int64, device=dev)
-        pos_in_scan[sp_tok] = R + sp_rank
-        pos_in_scan[reg_tok] = reg_rank
         is_sp = torch.zeros(T, dtype=torch.bool, device=dev)
         is_sp[sp_tok] = True
 
-        seq_of_scan = batch.scan_seq.to(dev)
-        seq_tok = torch.zeros(batch.num_seqs, dtype=torch.int64, device=dev).index_add(0, seq_of_scan, n_tok)
-        seq_start = torch.cumsum(seq_tok, 0) - seq_tok
-        token_seq = seq_of_scan[token_scan]
-        pos_in_seq = scan_start[token_scan] - seq_start[seq_of_scan[token_scan]] + pos_in_scan
-        intra = make_layout(token_scan, pos_in_scan, S)
-        cross = make_layout(token_seq, pos_in_seq, batch.num_seqs)
+        token_seq = batch.scan_seq.to(dev)[token_scan]
+        intra = make_layout(token_scan, S)
+        cross = make_layout(token_seq, batch.num_seqs)
 
         x = feats.new_zeros(T, d)
         x = x.index_copy(0, sp_tok, self.token_proj(feats))
