@@ -7,7 +7,7 @@ import torch
 
 from fuser_train.batch import batch_from_clouds, make_batch, voxelize_scans
 from fuser_train.config import ModelConfig
-from fuser_train.model import Fuser, positional_encoding
+from fuser_train.model import Fuser, group_attention, make_layout, positional_encoding
 from fuser_train.se3 import rotation_from_9d, rotation_from_9d_np, se3_exp, se3_log
 from fuser_train.sparse import KERNEL_OFFSETS, SparseConv, build_encoder_maps, voxelize
 
@@ -115,6 +115,28 @@ def tiny_model():
                 mod.running_mean.uniform_(-0.1, 0.1)
                 mod.running_var.uniform_(0.5, 2.0)
     return m.eval()
+
+
+def test_group_attention_is_softmax_attention_within_each_group():
+    torch.manual_seed(0)
+    group = torch.tensor([0] * 5 + [1] * 2 + [2] * 9)
+    layout = make_layout(group, 3)
+    q, k, v = (torch.randn(16, 4, 8, dtype=torch.float64, requires_grad=True) for _ in range(3))
+    out = group_attention(q, k, v, layout)
+    ref = []
+    for g in range(3):
+        m = group == g
+        a = torch.softmax(torch.einsum("ihd,jhd->hij", q[m], k[m]) / 8 ** 0.5, dim=-1)
+        ref.append(torch.einsum("hij,jhd->ihd", a, v[m]).reshape(int(m.sum()), 32))
+    ref = torch.cat(ref)
+    assert torch.allclose(out, ref, atol=1e-12)
+    w = torch.randn_like(ref)
+    grads = torch.autograd.grad((out * w).sum(), (q, k, v))
+    ref_grads = torch.autograd.grad((ref * w).sum(), (q, k, v))
+    for a, b in zip(grads, ref_grads):
+        assert torch.allclose(a, b, atol=1e-12)
+    with pytest.raises(ValueError, match="consecutive"):
+        make_layout(torch.tensor([0, 1, 0]), 2)
 
 
 def test_scan_permutation_permutes_poses(tiny_model):
