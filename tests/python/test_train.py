@@ -104,3 +104,22 @@ def test_absurd_loss_weights_are_refused(tmp_path):
             raise AssertionError(f"{flag} {value} was accepted")
         except ValueError as e:
             assert flag in str(e) and "finite and >= 0" in str(e), str(e)
+
+
+def test_sigterm_writes_a_checkpoint_and_stops(tmp_path):
+    import os
+    import signal
+    calls = []
+
+    def gen_then_terminate(seed, n):
+        calls.append(seed)
+        if len(calls) == 3:  # a session ending mid-run
+            os.kill(os.getpid(), signal.SIGTERM)
+        return _gen(seed, n)
+
+    before = signal.getsignal(signal.SIGTERM)
+    res = train(_args(tmp_path, "--steps", "1000", "--pool", "0"), generator=gen_then_terminate, log=lambda *_: None)
+    assert 1 <= res["step"] < 10
+    ck = torch.load(tmp_path / "ckpt.pt", map_location="cpu", weights_only=False)
+    assert ck["step"] == res["step"]
+    assert signal.getsignal(signal.SIGTERM) is before  # the trainer's handler is gone afterwards

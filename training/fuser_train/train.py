@@ -11,7 +11,9 @@ import argparse
 import json
 import os
 import random
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -118,6 +120,34 @@ def default_generator(settings: dict):
     return gen
 
 
+def _ignore_stop_signals(worker_id):
+    """Data workers leave SIGTERM / SIGINT to the trainer, which stops them after its checkpoint."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class StopRequest:
+    """SIGTERM / SIGINT while training: finish the current step, write the checkpoint, return.
+    Stopping a run (a session that ends, a restart with other settings) then loses no steps."""
+
+    def __init__(self):
+        self.signum = None
+        self._previous = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                self._previous[sig] = signal.signal(sig, self._request)
+        return self
+
+    def _request(self, signum, frame):
+        self.signum = signum
+
+    def __exit__(self, *exc):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+
 def train(args, generator=None, log=print):
     """Runs one training invocation; returns a dict with the step count and last losses."""
     if args.threads > 0:
@@ -176,7 +206,8 @@ def train(args, generator=None, log=print):
     if args.workers > 0:
         torch.multiprocessing.set_sharing_strategy("file_system")
         batches = iter(torch.utils.data.DataLoader(stream, batch_size=None, num_workers=args.workers,
-                                                   persistent_workers=True, prefetch_factor=2))
+                                                   persistent_workers=True, prefetch_factor=2,
+                                                   worker_init_fn=_ignore_stop_signals))
     else:
         batches = iter(stream)
     validator = Validator(gen, cfg, args.val_seeds, args.val_scans, args.data_dir, seed=10_000_000 + args.seed)
@@ -187,54 +218,57 @@ def train(args, generator=None, log=print):
     budget = args.minutes * 60.0
     last = {}
     ema = None
-    while step < args.steps and time.time() - t_start < budget:
-        t0 = time.time()
-        batch, tg = next(batches)
-        t_data = time.time() - t0
-        batch, tg = batch.to(dev), tg.to(dev)
-        progress = step / args.steps
-        if args.anneal_in_budget:  # decay to min_lr by the end of this invocation (a last session)
-            progress = max(progress, (elapsed_before + time.time() - t_start) / max(budget + elapsed_before, 1e-9))
-        lr = lr_at(step, progress, args)
-        for g in opt.param_groups:
-            g["lr"] = lr
-        model.train()
-        out = model(batch)
-        parts = total_loss(out, tg, args.world_weight, args.world_alpha, args.match_weight, args.trans_weight)
-        opt.zero_grad(set_to_none=True)
-        parts["loss"].backward()
-        gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), args.clip if args.clip > 0 else float("inf"))
-        if not torch.isfinite(parts["loss"]) or not torch.isfinite(gnorm):
-            raise FloatingPointError(f"non-finite loss or gradient at step {step}")
-        opt.step()
-        step += 1
-        last = {k: float(v) for k, v in parts.items()}
-        ema = last["loss"] if ema is None else 0.95 * ema + 0.05 * last["loss"]
-        dt = time.time() - t0
-        if step % args.log_every == 0 or step == 1:
-            rec = {"step": step, "time": round(elapsed_before + time.time() - t_start, 2), "lr": lr,
-                   "step_s": round(dt, 3), "data_s": round(t_data, 3), "grad_norm": float(gnorm),
-                   "scans": batch.num_scans, **{k: round(v, 5) for k, v in last.items()}}
-            log_f.write(json.dumps(rec) + "\n"); log_f.flush()
-            log(f"step {step} loss {last['loss']:.4f} (ema {ema:.4f}) rot {last['rot_deg']:.1f} deg "
-                f"trans {last['trans']:.3f} world {last.get('world_l1', float('nan')):.3f} "
-                + (f"match {last['match']:.3f} (top-1 {100 * last['match_acc']:.0f}%) " if "match" in last else "")
-                + f"gnorm {float(gnorm):.3f} lr {lr:.2e} {dt:.2f} s/step (data {t_data:.2f})")
-        if args.val_every > 0 and step % args.val_every == 0:
-            val = validator.run(model, dev)
-            log_f.write(json.dumps({"step": step, "val": val}) + "\n"); log_f.flush()
-            if args.snapshots:
-                from .export import save_model
-                (run / "snapshots").mkdir(exist_ok=True)
-                save_model(model, str(run / "snapshots" / f"step_{step:06d}.safetensors"), f16=True)
-            log(f"val step {step}: " + ", ".join(f"{k} RR {v.get('RR', float('nan')):.1f} (identity "
-                                                 f"{v.get('identity_RR', float('nan')):.1f})" for k, v in val.items()))
-        if time.time() - t_ckpt > args.ckpt_minutes * 60.0:
-            save_checkpoint(ckpt_path, model, opt, {"step": step, "elapsed": elapsed_before + time.time() - t_start,
-                                                    "source_counter": source.counter}, stream.rng, args)
-            t_ckpt = time.time()
+    with StopRequest() as stop:
+        while step < args.steps and time.time() - t_start < budget and stop.signum is None:
+            t0 = time.time()
+            batch, tg = next(batches)
+            t_data = time.time() - t0
+            batch, tg = batch.to(dev), tg.to(dev)
+            progress = step / args.steps
+            if args.anneal_in_budget:  # decay to min_lr by the end of this invocation (a last session)
+                progress = max(progress, (elapsed_before + time.time() - t_start) / max(budget + elapsed_before, 1e-9))
+            lr = lr_at(step, progress, args)
+            for g in opt.param_groups:
+                g["lr"] = lr
+            model.train()
+            out = model(batch)
+            parts = total_loss(out, tg, args.world_weight, args.world_alpha, args.match_weight, args.trans_weight)
+            opt.zero_grad(set_to_none=True)
+            parts["loss"].backward()
+            gnorm = torch.nn.utils.clip_grad_norm_(model.parameters(), args.clip if args.clip > 0 else float("inf"))
+            if not torch.isfinite(parts["loss"]) or not torch.isfinite(gnorm):
+                raise FloatingPointError(f"non-finite loss or gradient at step {step}")
+            opt.step()
+            step += 1
+            last = {k: float(v) for k, v in parts.items()}
+            ema = last["loss"] if ema is None else 0.95 * ema + 0.05 * last["loss"]
+            dt = time.time() - t0
+            if step % args.log_every == 0 or step == 1:
+                rec = {"step": step, "time": round(elapsed_before + time.time() - t_start, 2), "lr": lr,
+                       "step_s": round(dt, 3), "data_s": round(t_data, 3), "grad_norm": float(gnorm),
+                       "scans": batch.num_scans, **{k: round(v, 5) for k, v in last.items()}}
+                log_f.write(json.dumps(rec) + "\n"); log_f.flush()
+                log(f"step {step} loss {last['loss']:.4f} (ema {ema:.4f}) rot {last['rot_deg']:.1f} deg "
+                    f"trans {last['trans']:.3f} world {last.get('world_l1', float('nan')):.3f} "
+                    + (f"match {last['match']:.3f} (top-1 {100 * last['match_acc']:.0f}%) " if "match" in last else "")
+                    + f"gnorm {float(gnorm):.3f} lr {lr:.2e} {dt:.2f} s/step (data {t_data:.2f})")
+            if args.val_every > 0 and step % args.val_every == 0:
+                val = validator.run(model, dev)
+                log_f.write(json.dumps({"step": step, "val": val}) + "\n"); log_f.flush()
+                if args.snapshots:
+                    from .export import save_model
+                    (run / "snapshots").mkdir(exist_ok=True)
+                    save_model(model, str(run / "snapshots" / f"step_{step:06d}.safetensors"), f16=True)
+                log(f"val step {step}: " + ", ".join(f"{k} RR {v.get('RR', float('nan')):.1f} (identity "
+                                                     f"{v.get('identity_RR', float('nan')):.1f})" for k, v in val.items()))
+            if time.time() - t_ckpt > args.ckpt_minutes * 60.0:
+                save_checkpoint(ckpt_path, model, opt, {"step": step, "elapsed": elapsed_before + time.time() - t_start,
+                                                        "source_counter": source.counter}, stream.rng, args)
+                t_ckpt = time.time()
     save_checkpoint(ckpt_path, model, opt, {"step": step, "elapsed": elapsed_before + time.time() - t_start,
                                             "source_counter": source.counter}, stream.rng, args)
+    if stop.signum is not None:
+        log(f"signal {stop.signum}: stopped at step {step}, checkpoint written")
     log_f.close()
     return {"step": step, "last": last, "ema": ema}
 
