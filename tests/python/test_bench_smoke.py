@@ -44,3 +44,27 @@ def test_bench_quick_smoke(tmp_path):
     # the identity baseline's numbers in the report come from its run record
     ident = json.loads((out / "runs" / "synth_3__identity.json").read_text())
     assert f"| identity | 0 | {ident['metrics']['all']['rotation_ecdf_deg']['3']:.1f} |" in report
+
+
+@pytest.mark.skipif(not all((BIN / t).is_file() for t in NEEDED), reason=f"needs {', '.join(NEEDED)} in {BIN}")
+def test_heldout_compares_model_folders(tmp_path):
+    """bench/heldout.py on one 3-scan held-out sequence: the shipped models and a folder of random
+    tiny weights, side by side; a folder without a prior is refused by name."""
+    rand = tmp_path / "random"
+    rand.mkdir()
+    subprocess.run([str(BIN / "fuser_random_weights"), "--config", "tiny", "--out",
+                    str(rand / "fuser_small_prior.safetensors")], check=True, stdout=subprocess.DEVNULL)
+    out = tmp_path / "heldout.md"
+    cmd = ["/usr/bin/python3", str(ROOT / "bench" / "heldout.py"), "--build", str(BIN), "--seeds", "900000200",
+           "--scans", "3", "--methods", "fuser,fuser+icp", "--work", str(tmp_path / "work"), "--out", str(out)]
+    r = subprocess.run(cmd + ["--models", f"{ROOT / 'models'},{rand}"], stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rows = [l for l in out.read_text().splitlines() if l.startswith("| ") and " | method | " not in l]
+    assert [l.split(" | ")[1] for l in rows] == ["identity", "fuser", "fuser+icp", "fuser", "fuser+icp"]
+    per_seq = json.loads(Path(str(out) + ".json").read_text())["per_sequence"]
+    assert all(len(v) == 1 and 0 <= v[0]["RR"] <= 100 for v in per_seq.values())
+    icp = [v[0] for k, v in per_seq.items() if k.endswith("| fuser+icp")]
+    assert all(v["pairs"] > 0 for v in icp)
+    bad = subprocess.run(cmd + ["--models", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert bad.returncode != 0 and "fuser_small_prior.safetensors" in bad.stderr

@@ -1,0 +1,130 @@
+#!/usr/bin/python3
+"""Held-out synthetic sequences: the FUSER methods of one or more model folders, side by side.
+
+    bench/heldout.py --models DIR[,DIR...] [--methods fuser,fuser+icp,fuser-df]
+                     [--seeds 900000200-900000209] [--scans 8] [--build DIR] [--threads N] [--out FILE]
+
+Each DIR holds fuser_small_prior.safetensors and, for fuser-df, fuser_small_surrogate.safetensors
+(the shipped surrogate when it has none); `models` is the shipped pair. The sequences are
+fuser_train.synth --seed S --scans N (never seen in training, which uses seeds < 10^6), generated
+once under --work. Every run is fuser_align, scored by fuser_eval; the table gives, per model and
+method, the mean over sequences of RR, median RE and TE, RE < 3 deg and TE < 0.05 m (all pairs),
+with the identity baseline. This is how a candidate prior is compared with the shipped one before
+the real-data benchmark (bench/run --models DIR).
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+BENCH_DIR = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(BENCH_DIR)
+sys.path.insert(0, BENCH_DIR)
+
+from benchlib import methods as meth  # noqa: E402
+from benchlib.scoring import run_fuser_eval  # noqa: E402
+
+PRIOR, SURROGATE = "fuser_small_prior.safetensors", "fuser_small_surrogate.safetensors"
+
+
+def parse_seeds(text):
+    a, _, b = text.partition("-")
+    try:
+        return list(range(int(a), int(b) + 1)) if b else [int(s) for s in text.split(",")]
+    except ValueError:
+        raise SystemExit(f"heldout.py: --seeds expects A-B or a comma list of integers, got '{text}'")
+
+
+def models_of(folder):
+    prior = os.path.join(folder, PRIOR)
+    if not os.path.isfile(prior):
+        raise SystemExit(f"heldout.py: {folder} has no {PRIOR}")
+    surrogate = os.path.join(folder, SURROGATE)
+    if not os.path.isfile(surrogate):
+        surrogate = os.path.join(REPO, "models", SURROGATE)
+    return meth.Models(prior, surrogate, True, os.path.relpath(folder))
+
+
+def sequence_folder(work, seed, scans, python):
+    folder = os.path.join(work, f"seed{seed}_n{scans}")
+    if not os.path.isfile(os.path.join(folder, "poses.txt")):
+        env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"))
+        subprocess.run([python, "-m", "fuser_train.synth", "--seed", str(seed), "--scans", str(scans),
+                        "--out", folder], check=True, env=env, stdout=subprocess.DEVNULL)
+    return folder
+
+
+def scores(ev):
+    a = ev["all"]
+    return {"RR": a["rr"], "RE": a["median_re_deg"], "TE": a["median_te_m"],
+            "RE<3": a["rotation_ecdf_deg"]["3"], "TE<0.05": a["translation_ecdf_m"]["0.05"]}
+
+
+def mean(rows):
+    return {k: sum(r[k] for r in rows) / len(rows) for k in rows[0]}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--models", default=os.path.join(REPO, "models"), help="comma list of model folders")
+    ap.add_argument("--methods", default="fuser,fuser+icp,fuser-df")
+    ap.add_argument("--seeds", default="900000200-900000209")
+    ap.add_argument("--scans", type=int, default=8)
+    ap.add_argument("--build", default=os.path.join(REPO, "build", "bin"), help="folder with fuser_align, fuser_eval")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--work", default=os.path.join(tempfile.gettempdir(), "pcl_fuser_heldout"))
+    ap.add_argument("--python", default="/usr/bin/python3")
+    ap.add_argument("--out", help="also write the table (markdown) and the per-sequence scores (FILE.json)")
+    a = ap.parse_args()
+    methods = [m for m in a.methods.split(",") if m]
+    for m in methods:
+        if m not in meth.FUSER_METHODS:
+            raise SystemExit(f"heldout.py: unknown method '{m}' (known: {', '.join(meth.FUSER_METHODS)})")
+    for tool in ("fuser_align", "fuser_eval"):
+        if not os.path.isfile(os.path.join(a.build, tool)):
+            raise SystemExit(f"heldout.py: {a.build} has no {tool} (build the project, or pass --build)")
+    model_sets = [models_of(d) for d in a.models.split(",") if d]
+    seeds = parse_seeds(a.seeds)
+    folders = [sequence_folder(a.work, s, a.scans, a.python) for s in seeds]
+
+    per_seq = {"identity": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        pred, ev_path = os.path.join(tmp, "pred.txt"), os.path.join(tmp, "eval.json")
+        for k, folder in enumerate(folders):
+            names = sorted(os.path.splitext(f)[0] for f in os.listdir(folder) if f.endswith(".ply"))
+            meth.write_identity(names, pred)
+            per_seq["identity"].append(scores(run_fuser_eval(a.build, folder, pred, ev_path)["prediction"]))
+            for models in model_sets:
+                for m in methods:
+                    ctx = {"bin_dir": a.build, "threads": a.threads, "models": models}
+                    r = subprocess.run(meth.command(m, folder, pred, ctx), stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True)
+                    if r.returncode != 0:
+                        raise SystemExit(f"heldout.py: {m} on {folder} failed: {r.stderr.strip()}")
+                    row = scores(run_fuser_eval(a.build, folder, pred, ev_path)["prediction"])
+                    row["pairs"] = meth.parse_output(m, r.stdout).get("num_pair_registrations", 0)
+                    per_seq.setdefault(f"{models.label} | {m}", []).append(row)
+            print(f"heldout.py: sequence {k + 1}/{len(folders)} done", file=sys.stderr)
+
+    head = (f"Held-out synthetic sequences: fuser_train.synth --seed {a.seeds} --scans {a.scans} "
+            f"({len(folders)} sequences, all pairs); mean over sequences, fuser_align --threads {a.threads}.")
+    lines = [head, "", "| model | method | RR % | median RE (deg) | median TE (m) | RE<3deg % | TE<0.05m % | ICP pairs |",
+             "|---|---|---|---|---|---|---|---|"]
+    for key, rows in per_seq.items():
+        model, _, m = key.rpartition(" | ") if " | " in key else ("-", "", key)
+        v = mean(rows)
+        pairs = sum(r.get("pairs", 0) for r in rows)
+        lines.append(f"| {model} | {m} | {v['RR']:.1f} | {v['RE']:.2f} | {v['TE']:.3f} | {v['RE<3']:.1f} | "
+                     f"{v['TE<0.05']:.1f} | {pairs if m != 'identity' else '-'} |")
+    print("\n".join(lines))
+    if a.out:
+        with open(a.out, "w") as f:
+            f.write("\n".join(lines) + "\n")
+        with open(a.out + ".json", "w") as f:
+            json.dump({"seeds": seeds, "scans": a.scans, "per_sequence": per_seq}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
