@@ -98,8 +98,7 @@ def group_attention(q, k, v, layout: GroupLayout):
         if _HAS_SDPA:
             o = F.scaled_dot_product_attention(qh, kh, vh)
         else:
-            s = torch.baddbmm(qh.new_zeros(()).expand(H, qh.shape[1], kh.shape[1]), qh, kh.transpose(1, 2),
-                              beta=0.0, alpha=hd ** -0.5)
+            s = torch.bmm(qh, kh.transpose(1, 2)).mul_(hd ** -0.5)
             o = torch.bmm(torch.softmax(s, dim=-1), vh)
         outs.append(o.transpose(0, 1).reshape(qg.shape[0], H * hd))
     return torch.cat(outs, 0) if outs else q.new_zeros(0, H * hd)
