@@ -117,7 +117,10 @@ def tiny_model():
     return m.eval()
 
 
-def test_group_attention_is_softmax_attention_within_each_group():
+@pytest.mark.parametrize("mode", ["groups", "padded"])
+def test_group_attention_is_softmax_attention_within_each_group(mode, monkeypatch):
+    import fuser_train.model as model_module
+    monkeypatch.setattr(model_module, "attention_mode", mode)
     torch.manual_seed(0)
     group = torch.tensor([0] * 5 + [1] * 2 + [2] * 9)
     layout = make_layout(group, 3)

@@ -85,10 +85,18 @@ def make_layout(group_of_token: torch.Tensor, groups: int) -> GroupLayout:
     return GroupLayout(torch.bincount(group_of_token, minlength=groups).tolist())
 
 
+# "groups": one product per group; no padding, so no quadratic waste when groups differ in length
+# (2 to 12 scans per sequence), best on CPUs. "padded": one masked product over all groups padded
+# to the longest; fewest kernels, best on GPUs. Same values either way.
+ATTENTION_MODES = ("auto", "groups", "padded")
+attention_mode = "auto"
+
+
 def group_attention(q, k, v, layout: GroupLayout):
-    """q, k, v packed [T, H, hd] -> packed [T, H*hd]; softmax(q k^T / sqrt(hd)) v within each group.
-    One product per group instead of one padded, masked product: groups differ in length (2 to 12
-    scans per sequence), and padding to the longest costs quadratically in attention."""
+    """q, k, v packed [T, H, hd] -> packed [T, H*hd]; softmax(q k^T / sqrt(hd)) v within each group."""
+    mode = attention_mode if attention_mode != "auto" else ("padded" if q.is_cuda else "groups")
+    if mode == "padded":
+        return _padded_attention(q, k, v, layout)
     T, H, hd = q.shape
     outs = []
     for qg, kg, vg in zip(q.split(layout.counts), k.split(layout.counts), v.split(layout.counts)):
@@ -102,6 +110,31 @@ def group_attention(q, k, v, layout: GroupLayout):
             o = torch.bmm(torch.softmax(s, dim=-1), vh)
         outs.append(o.transpose(0, 1).reshape(qg.shape[0], H * hd))
     return torch.cat(outs, 0) if outs else q.new_zeros(0, H * hd)
+
+
+def _padded_attention(q, k, v, layout: GroupLayout):
+    T, H, hd = q.shape
+    G, L = len(layout.counts), max(layout.counts, default=0)
+    counts = torch.tensor(layout.counts, device=q.device)
+    group = torch.repeat_interleave(torch.arange(G, device=q.device), counts)
+    first = torch.cumsum(counts, 0) - counts
+    flat = group * L + torch.arange(T, device=q.device) - first[group]
+    valid = torch.zeros(G * L, dtype=torch.bool, device=q.device)
+    valid[flat] = True
+    valid = valid.view(G, L)
+
+    def pad(a):
+        return a.new_zeros(G * L, H, hd).index_copy(0, flat, a).view(G, L, H, hd).transpose(1, 2)  # [G, H, L, hd]
+
+    qp, kp, vp = pad(q), pad(k), pad(v)
+    keymask = valid | ~valid.any(dim=1, keepdim=True)  # empty groups: avoid NaN rows
+    if _HAS_SDPA:
+        o = F.scaled_dot_product_attention(qp, kp, vp, attn_mask=keymask[:, None, None, :])
+    else:
+        s = torch.matmul(qp, kp.transpose(-1, -2)).mul_(hd ** -0.5)
+        s = s.masked_fill_(~keymask[:, None, None, :], float("-inf"))
+        o = torch.matmul(torch.softmax(s, dim=-1), vp)
+    return o.transpose(1, 2).reshape(G * L, H * hd).index_select(0, flat)
 
 
 class Attention(nn.Module):
