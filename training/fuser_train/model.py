@@ -1,7 +1,7 @@
 """FUSER network in PyTorch, tensor for tensor as docs/MODEL_SPEC.md (module names = the
 safetensors tensor names). Works on a ModelBatch of several sequences of different lengths:
-the residual stream is packed (all tokens of all scans), attention pads it per scan (even
-blocks) or per sequence (odd blocks) and masks the padding."""
+the residual stream is packed (all tokens of all scans), and attention runs within each scan
+(even blocks) or each sequence (odd blocks)."""
 import math
 from dataclasses import dataclass
 from typing import Dict, List, Optional
@@ -94,6 +94,8 @@ attention_mode = "auto"
 
 def group_attention(q, k, v, layout: GroupLayout):
     """q, k, v packed [T, H, hd] -> packed [T, H*hd]; softmax(q k^T / sqrt(hd)) v within each group."""
+    if attention_mode not in ATTENTION_MODES:
+        raise ValueError(f"attention_mode must be one of {', '.join(ATTENTION_MODES)}, got '{attention_mode}'")
     mode = attention_mode if attention_mode != "auto" else ("padded" if q.is_cuda else "groups")
     if mode == "padded":
         return _padded_attention(q, k, v, layout)
