@@ -22,19 +22,21 @@ import tempfile
 BENCH_DIR = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(BENCH_DIR)
 sys.path.insert(0, BENCH_DIR)
+sys.path.insert(0, os.path.join(REPO, "training"))
 
 from benchlib import methods as meth  # noqa: E402
+from benchlib.datasets import _run_python  # noqa: E402
 from benchlib.scoring import run_fuser_eval  # noqa: E402
 
 PRIOR, SURROGATE = "fuser_small_prior.safetensors", "fuser_small_surrogate.safetensors"
 
 
 def parse_seeds(text):
-    a, _, b = text.partition("-")
+    from fuser_train.evaluate import parse_seeds as parse
     try:
-        return list(range(int(a), int(b) + 1)) if b else [int(s) for s in text.split(",")]
+        return parse(text)
     except ValueError:
-        raise SystemExit(f"heldout.py: --seeds expects A-B or a comma list of integers, got '{text}'")
+        raise SystemExit(f"heldout.py: --seeds expects A-B or a comma list of integers, got '{text}'") from None
 
 
 def models_of(folder):
@@ -50,9 +52,8 @@ def models_of(folder):
 def sequence_folder(work, seed, scans, python):
     folder = os.path.join(work, f"seed{seed}_n{scans}")
     if not os.path.isfile(os.path.join(folder, "poses.txt")):
-        env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"))
-        subprocess.run([python, "-m", "fuser_train.synth", "--seed", str(seed), "--scans", str(scans),
-                        "--out", folder], check=True, env=env, stdout=subprocess.DEVNULL)
+        _run_python(python, REPO, ["-m", "fuser_train.synth", "--seed", str(seed), "--scans", str(scans),
+                                   "--out", folder])
     return folder
 
 
