@@ -1,4 +1,5 @@
 """Synthetic indoor sequence generator: determinism, GT consistency, overlap mix, sizes, CLI."""
+import json
 import os
 import subprocess
 import sys
@@ -123,6 +124,29 @@ def test_settings_validation():
         generate_sequence(1, 3, mode="teleport")
     with pytest.raises(ValueError, match="num_scans"):
         generate_sequence(1, 0)
+
+
+def test_settings_mixture_draws_each_sequence_from_its_seed():
+    from fuser_train.synth import settings_generator
+    small = {"mode": "video", "adjacent_overlap": [0.85, 0.98], "max_points": 500}
+    gen = settings_generator(json.dumps([{"mode": "video", "max_points": 500, "weight": 3}, small]))
+    picks = [tuple(gen(s, 2).meta["adjacent_overlap"]) for s in range(12)]
+    assert set(picks) == {(0.35, 0.85), (0.85, 0.98)}, picks
+    again = settings_generator([{"mode": "video", "max_points": 500, "weight": 3}, small])
+    for s in (0, 5):
+        assert np.array_equal(gen(s, 2).clouds[1], again(s, 2).clouds[1])
+    # One object is the plain settings, as before.
+    one = settings_generator('{"mode": "video", "max_points": 500}')(4, 2)
+    assert np.array_equal(one.clouds[1], generate_sequence(4, 2, mode="video", max_points=500).clouds[1])
+
+
+def test_settings_mixture_validation():
+    from fuser_train.synth import settings_generator
+    for spec, msg in (("[]", "empty"), ('[{"mode": "video"}, 3]', "entry 1 must be a JSON object"),
+                      ('[{"weight": 0}]', "weight"), ('[{"weight": "x"}]', "weight"),
+                      ('[{"mode": "video", "colour": 1}]', "unknown settings")):
+        with pytest.raises(ValueError, match=msg):
+            settings_generator(spec)
 
 
 def test_cli_writes_loadable_folder(tmp_path):

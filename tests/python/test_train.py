@@ -49,6 +49,10 @@ def test_checkpoint_resume(tmp_path):
     # Validation logs the identity-pose baseline beside the model's RR.
     val = [r["val"]["synthetic"] for r in recs if "val" in r][0]
     assert 0.0 <= val["identity_RR"] <= 100.0 and np.isfinite(val["identity_RE_median"])
+    assert np.isfinite(val["identity_TE_median"])
+    from fuser_train.validate import format_validation
+    line = format_validation(2, {"synthetic": val})
+    assert f"TE {100 * val['TE_median']:.1f} cm (identity {100 * val['identity_TE_median']:.1f})" in line
     assert [r["step"] for r in recs if "loss" in r][-2:] == [4, 5]
 
 

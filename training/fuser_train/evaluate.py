@@ -33,10 +33,8 @@ def load_sequences(args):
         folders = real_folders(args.data) or [args.data]
         return [(f, data.load_folder(f)) for f in folders]
     from . import synth
-    settings = json.loads(args.synth_settings)
-    if not isinstance(settings, dict):
-        raise ValueError(f"--synth-settings must be a JSON object, got {args.synth_settings!r}")
-    return [(f"seed{s}", synth.generate_sequence(s, args.scans, **settings)) for s in parse_seeds(args.synthetic)]
+    gen = synth.settings_generator(args.synth_settings)
+    return [(f"seed{s}", gen(s, args.scans)) for s in parse_seeds(args.synthetic)]
 
 
 def refine_with_surrogate(clouds, prior_poses, surrogate):

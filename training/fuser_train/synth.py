@@ -19,6 +19,9 @@ Settings (all optional; ``None`` = randomised from the seed):
                   (default (0.35, 0.85), estimated on coarse renders).
   max_points      random subsample cap per scan (default None = keep all).
   world_frame     'first' (world = camera frame of scan 0, default) or 'room' (z up, floor z=0).
+
+``settings_generator(spec)`` turns the trainer's ``--synth-settings`` (one settings object, or a
+weighted list of them) into ``gen(seed, num_scans)``.
 """
 import argparse
 import sys
@@ -32,6 +35,8 @@ from .sensor import DepthSensor
 from .trajectory import DT, camera_trajectory
 
 MODES = ("video", "loop", "sparse")
+SETTINGS = ("mode", "layout", "height", "furniture_density", "stride", "max_range", "noise_scale",
+            "ideal", "adjacent_overlap", "max_points", "world_frame")
 
 
 class _CoarseViews:
@@ -138,8 +143,7 @@ def _select_frames(rng, mode, n, views, K, lo, hi):
 
 def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     """Random indoor scan sequence; see the module docstring for ``settings``."""
-    known = {"mode", "layout", "height", "furniture_density", "stride", "max_range", "noise_scale",
-             "ideal", "adjacent_overlap", "max_points", "world_frame"}
+    known = set(SETTINGS)
     unknown = set(settings) - known
     if unknown:
         raise ValueError(f"unknown settings {sorted(unknown)}; known: {sorted(known)}")
@@ -180,6 +184,44 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
                 "adjacent_overlap": [lo, hi], "boxes": int(len(scene.box_center)),
                 "cylinders": int(len(scene.cyl))}
     return seq
+
+
+def settings_generator(spec):
+    """``gen(seed, num_scans)`` for a ``--synth-settings`` value (JSON text or parsed): one
+    settings object, or a list of them, each with an optional ``"weight"`` (default 1). In a
+    list, each sequence's settings are drawn from its own seed, so the data stay deterministic;
+    e.g. ``[{"mode": "video"}, {"mode": "video", "adjacent_overlap": [0.85, 0.98], "weight": 0.5}]``
+    adds small-motion clips like consecutive RGB-D frames to the usual video sequences."""
+    import json
+    import math
+    parsed = json.loads(spec) if isinstance(spec, str) else spec
+    entries = parsed if isinstance(parsed, list) else [parsed]
+    if not entries:
+        raise ValueError("--synth-settings: an empty list")
+    mixture, weights = [], []
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise ValueError(f"--synth-settings: entry {i} must be a JSON object, got {entry!r}")
+        entry = dict(entry)
+        w = entry.pop("weight", 1.0)
+        if not isinstance(w, (int, float)) or not math.isfinite(w) or w <= 0:
+            raise ValueError(f"--synth-settings: entry {i} has weight {w!r}; want a finite number > 0")
+        unknown = set(entry) - set(SETTINGS)
+        if unknown:
+            raise ValueError(f"--synth-settings: entry {i} has unknown settings {sorted(unknown)}; "
+                             f"known: {sorted(SETTINGS)} and weight")
+        mixture.append(entry)
+        weights.append(float(w))
+    cumulative = np.cumsum(weights) / sum(weights)
+
+    def gen(seed, num_scans):
+        pick = 0
+        if len(mixture) > 1:
+            u = np.random.default_rng([int(seed), 0x5E77]).random()
+            pick = min(int(np.searchsorted(cumulative, u, side="right")), len(mixture) - 1)
+        return generate_sequence(seed, num_scans, **mixture[pick])
+    gen.mixture, gen.weights = mixture, weights
+    return gen
 
 
 def source_markdown(seq):

@@ -24,7 +24,8 @@ from .config import ModelConfig
 from .losses import total_loss
 from .model import Fuser
 from .pipeline import AugmentSettings, BatchStream, SequenceSource
-from .validate import Validator
+from .synth import settings_generator
+from .validate import Validator, format_validation
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -58,7 +59,9 @@ def build_parser():
     ap.add_argument("--pool-refresh", type=int, default=4,
                     help="generate one new pool sequence every R draws (0 = fixed pool made up front)")
     ap.add_argument("--workers", type=int, default=1, help="DataLoader workers generating batches (0 = inline)")
-    ap.add_argument("--synth-settings", default="{}", help="JSON kwargs for synth.generate_sequence")
+    ap.add_argument("--synth-settings", default="{}",
+                    help="JSON kwargs for synth.generate_sequence, or a weighted list of them "
+                         "(a mixture; see synth.settings_generator)")
     ap.add_argument("--ls-init", type=float, default=0.1, help="LayerScale init (pi3 uses 0.01)")
     ap.add_argument("--world-weight", type=float, default=0.3, help="weight of the world-head loss (0 = off)")
     ap.add_argument("--world-alpha", type=float, default=0.05, help="confidence regulariser alpha")
@@ -110,14 +113,6 @@ def save_checkpoint(path: Path, model, opt, state: dict, stream_rng, args):
     tmp = path.with_suffix(".tmp")
     torch.save(ck, tmp)
     os.replace(tmp, path)
-
-
-def default_generator(settings: dict):
-    from . import synth
-
-    def gen(seed, n):
-        return synth.generate_sequence(seed, n, **settings)
-    return gen
 
 
 def _ignore_stop_signals(worker_id):
@@ -196,7 +191,7 @@ def train(args, generator=None, log=print):
         step, elapsed_before = ck["step"], ck["elapsed"]
         set_rng_state(ck["rng"])
 
-    gen = generator or default_generator(json.loads(args.synth_settings))
+    gen = generator or settings_generator(args.synth_settings)
     aug = None if args.no_aug else AugmentSettings(args.aug_scan_rot, args.aug_scan_trans)
     source = SequenceSource(gen, args.max_scans, args.pool, args.seed, args.min_scans, args.pool_refresh)
     stream = BatchStream(source, args.batch, cfg.voxel, cfg.levels, aug, args.seed + 7919 * (step + 1))
@@ -259,8 +254,7 @@ def train(args, generator=None, log=print):
                     from .export import save_model
                     (run / "snapshots").mkdir(exist_ok=True)
                     save_model(model, str(run / "snapshots" / f"step_{step:06d}.safetensors"), f16=True)
-                log(f"val step {step}: " + ", ".join(f"{k} RR {v.get('RR', float('nan')):.1f} (identity "
-                                                     f"{v.get('identity_RR', float('nan')):.1f})" for k, v in val.items()))
+                log(format_validation(step, val))
             if time.time() - t_ckpt > args.ckpt_minutes * 60.0:
                 save_checkpoint(ckpt_path, model, opt, {"step": step, "elapsed": elapsed_before + time.time() - t_start,
                                                         "source_counter": source.counter}, stream.rng, args)

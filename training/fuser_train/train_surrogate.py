@@ -20,7 +20,6 @@ Sequences are drawn fresh (--pool 0): a pooled long sequence would fix one t and
 for all its windows, and a window does not sit in its own prior's canonical gauge.
 """
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Callable, Optional
@@ -32,7 +31,8 @@ from . import diffusion
 from .data import Sequence
 from .export import load_checkpoint_model, load_model, save_model
 from .model import Fuser
-from .train import build_parser, default_generator, save_checkpoint, train
+from .synth import settings_generator
+from .train import build_parser, save_checkpoint, train
 from .validate import predict_sequence
 
 
@@ -138,7 +138,7 @@ def train_surrogate(args, base_generator: Optional[Callable] = None, log=print) 
         init_run_from_prior(args, prior, start)
         log(f"surrogate initialised from {args.init_weights or 'prior ' + args.prior} "
             f"(config {prior.cfg.name})")
-    base = base_generator or default_generator(json.loads(args.synth_settings))
+    base = base_generator or settings_generator(args.synth_settings)
     gen = SurrogateSequences(base, prior, args.train_steps, args.gamma)
     res = train(argparse.Namespace(**{**vars(args), "resume": True, "init_weights": None}),
                 generator=gen, log=log)

@@ -49,7 +49,7 @@ class Validator:
         self.identity = {}
         for name, seqs in self.sets.items():
             m = pooled_metrics([(np.repeat(np.eye(4)[None], len(gt), 0), gt) for _, gt in seqs])
-            self.identity[name] = {"RR": m.get("RR", float("nan")), "RE_median": m.get("RE_median", float("nan"))}
+            self.identity[name] = {k: m.get(k, float("nan")) for k in ("RR", "RE_median", "TE_median")}
 
     def run(self, model: Fuser, device="cpu") -> Dict[str, Dict[str, float]]:
         res = {}
@@ -60,7 +60,16 @@ class Validator:
                 w = pooled_metrics([(p["world"], gt) for p, gt in preds])
                 m["world_RR"] = w.get("RR", float("nan"))
                 m["world_RE_median"] = w.get("RE_median", float("nan"))
-            m["identity_RR"] = self.identity[name]["RR"]
-            m["identity_RE_median"] = self.identity[name]["RE_median"]
+            m.update({f"identity_{k}": v for k, v in self.identity[name].items()})
             res[name] = m
         return res
+
+
+def format_validation(step: int, val: Dict[str, Dict[str, float]]) -> str:
+    """One console line: RR and median TE of every set against its identity baseline. On
+    consecutive real frames identity is already registered (RR 100%), so TE shows the drift."""
+    def cell(name, m):
+        nan = float("nan")
+        return (f"{name} RR {m.get('RR', nan):.1f} (identity {m.get('identity_RR', nan):.1f}) "
+                f"TE {100 * m.get('TE_median', nan):.1f} cm (identity {100 * m.get('identity_TE_median', nan):.1f})")
+    return f"val step {step}: " + ", ".join(cell(k, v) for k, v in val.items())
