@@ -143,7 +143,7 @@ def test_settings_mixture_draws_each_sequence_from_its_seed():
 def test_settings_mixture_validation():
     from fuser_train.synth import settings_generator
     for spec, msg in (("[]", "empty"), ('[{"mode": "video"}, 3]', "entry 1 must be a JSON object"),
-                      ('[{"weight": 0}]', "weight"), ('[{"weight": "x"}]', "weight"),
+                      ('[{"weight": 0}]', "weight"), ('[{"weight": "x"}]', "weight"), ('[{"weight": true}]', "weight"),
                       ('[{"mode": "video", "colour": 1}]', "unknown settings")):
         with pytest.raises(ValueError, match=msg):
             settings_generator(spec)

@@ -24,6 +24,8 @@ Settings (all optional; ``None`` = randomised from the seed):
 weighted list of them) into ``gen(seed, num_scans)``.
 """
 import argparse
+import json
+import math
 import sys
 import time
 
@@ -143,10 +145,9 @@ def _select_frames(rng, mode, n, views, K, lo, hi):
 
 def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     """Random indoor scan sequence; see the module docstring for ``settings``."""
-    known = set(SETTINGS)
-    unknown = set(settings) - known
+    unknown = set(settings) - set(SETTINGS)
     if unknown:
-        raise ValueError(f"unknown settings {sorted(unknown)}; known: {sorted(known)}")
+        raise ValueError(f"unknown settings {sorted(unknown)}; known: {sorted(SETTINGS)}")
     if num_scans < 1:
         raise ValueError(f"num_scans must be >= 1, got {num_scans}")
     rng = np.random.default_rng(seed)
@@ -192,8 +193,6 @@ def settings_generator(spec):
     list, each sequence's settings are drawn from its own seed, so the data stay deterministic;
     e.g. ``[{"mode": "video"}, {"mode": "video", "adjacent_overlap": [0.85, 0.98], "weight": 0.5}]``
     adds small-motion clips like consecutive RGB-D frames to the usual video sequences."""
-    import json
-    import math
     parsed = json.loads(spec) if isinstance(spec, str) else spec
     entries = parsed if isinstance(parsed, list) else [parsed]
     if not entries:
@@ -204,7 +203,7 @@ def settings_generator(spec):
             raise ValueError(f"--synth-settings: entry {i} must be a JSON object, got {entry!r}")
         entry = dict(entry)
         w = entry.pop("weight", 1.0)
-        if not isinstance(w, (int, float)) or not math.isfinite(w) or w <= 0:
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not math.isfinite(w) or w <= 0:
             raise ValueError(f"--synth-settings: entry {i} has weight {w!r}; want a finite number > 0")
         unknown = set(entry) - set(SETTINGS)
         if unknown:
