@@ -127,3 +127,15 @@ def test_sigterm_writes_a_checkpoint_and_stops(tmp_path):
     ck = torch.load(tmp_path / "ckpt.pt", map_location="cpu", weights_only=False)
     assert ck["step"] == res["step"]
     assert signal.getsignal(signal.SIGTERM) is before  # the trainer's handler is gone afterwards
+
+
+def test_worker_decay_option(tmp_path):
+    try:
+        train(_args(tmp_path / "a", "--steps", "0", "--worker-decay-ms", "-2"), generator=_gen, log=lambda *_: None)
+        raise AssertionError("--worker-decay-ms -2 was accepted")
+    except ValueError as e:
+        assert "--worker-decay-ms" in str(e), str(e)
+    # A data worker started with a decay (a no-op without jemalloc) still feeds the trainer.
+    res = train(_args(tmp_path / "b", "--steps", "2", "--workers", "1", "--worker-decay-ms", "1000"),
+                generator=_gen, log=lambda *_: None)
+    assert res["step"] == 2

@@ -8,6 +8,7 @@ the --minutes budget, whichever ends first), gradient clipping, one sequence len
 sequences per step. Writes DIR/ckpt.pt (model + optimiser + RNG state) every --ckpt-minutes,
 DIR/log.jsonl (losses, validation RR) and a progress line."""
 import argparse
+import functools
 import json
 import os
 import random
@@ -20,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .allocator import set_decay_ms
 from .config import ModelConfig
 from .losses import total_loss
 from .model import Fuser
@@ -59,6 +61,9 @@ def build_parser():
     ap.add_argument("--pool-refresh", type=int, default=4,
                     help="generate one new pool sequence every R draws (0 = fixed pool made up front)")
     ap.add_argument("--workers", type=int, default=1, help="DataLoader workers generating batches (0 = inline)")
+    ap.add_argument("--worker-decay-ms", type=int, default=-1,
+                    help="jemalloc decay in data workers (-1 = keep freed memory, as cpu_env.sh sets; "
+                         "1000 bounds a surrogate worker's memory at ~2.5x slower steps)")
     ap.add_argument("--synth-settings", default="{}",
                     help="JSON kwargs for synth.generate_sequence, or a weighted list of them "
                          "(a mixture; see synth.settings_generator)")
@@ -115,10 +120,13 @@ def save_checkpoint(path: Path, model, opt, state: dict, stream_rng, args):
     os.replace(tmp, path)
 
 
-def _ignore_stop_signals(worker_id):
-    """Data workers leave SIGTERM / SIGINT to the trainer, which stops them after its checkpoint."""
+def _init_worker(decay_ms, worker_id):
+    """Data workers leave SIGTERM / SIGINT to the trainer, which stops them after its
+    checkpoint; with --worker-decay-ms they give freed memory back (allocator.py)."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if decay_ms >= 0:
+        set_decay_ms(decay_ms)
 
 
 class StopRequest:
@@ -161,6 +169,8 @@ def train(args, generator=None, log=print):
         w = getattr(args, name)
         if not (np.isfinite(w) and w >= 0):
             raise ValueError(f"--{name.replace('_', '-')} must be finite and >= 0, got {w}")
+    if args.worker_decay_ms < -1:
+        raise ValueError(f"--worker-decay-ms must be -1 (keep freed memory) or >= 0, got {args.worker_decay_ms}")
     if args.init_weights and (args.resume or args.init_from_pi3):
         raise ValueError("--init-weights cannot be combined with --resume or --init-from-pi3")
     init_model = None
@@ -202,7 +212,7 @@ def train(args, generator=None, log=print):
         torch.multiprocessing.set_sharing_strategy("file_system")
         batches = iter(torch.utils.data.DataLoader(stream, batch_size=None, num_workers=args.workers,
                                                    persistent_workers=True, prefetch_factor=2,
-                                                   worker_init_fn=_ignore_stop_signals))
+                                                   worker_init_fn=functools.partial(_init_worker, args.worker_decay_ms)))
     else:
         batches = iter(stream)
     validator = Validator(gen, cfg, args.val_seeds, args.val_scans, args.data_dir, seed=10_000_000 + args.seed)

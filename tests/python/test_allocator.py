@@ -1,0 +1,36 @@
+"""allocator.py: jemalloc's decay is set through mallctl when jemalloc is loaded, a no-op otherwise."""
+import glob
+import os
+import subprocess
+import sys
+
+import pytest
+
+from fuser_train import allocator
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+CHECK = ("from fuser_train import allocator; print(allocator.decay_ms(), allocator.set_decay_ms(1000), "
+         "allocator.decay_ms())")
+
+
+def _run(env):
+    env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"), **env)
+    res = subprocess.run([sys.executable, "-c", CHECK], env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    return res.stdout.split()
+
+
+def test_without_jemalloc_it_is_a_no_op():
+    if "jemalloc" in os.environ.get("LD_PRELOAD", ""):
+        pytest.skip("this interpreter runs on jemalloc")
+    assert allocator.decay_ms() is None
+    assert allocator.set_decay_ms(1000) is False
+
+
+def test_with_jemalloc_the_decay_changes():
+    libs = (glob.glob("/usr/lib/x86_64-linux-gnu/libjemalloc.so.2")
+            + glob.glob(os.path.expanduser("~/.cache/fuser_cpu_env/usr/lib/x86_64-linux-gnu/libjemalloc.so.2")))
+    if not libs:
+        pytest.skip("no libjemalloc.so.2 here (training/cpu_env.sh fetches one)")
+    before, ok, after = _run({"LD_PRELOAD": libs[0], "MALLOC_CONF": "dirty_decay_ms:-1,muzzy_decay_ms:-1"})
+    assert (before, ok, after) == ("-1", "True", "1000")

@@ -1,0 +1,51 @@
+"""Give freed memory back to the kernel in data workers when jemalloc keeps it (cpu_env.sh).
+
+cpu_env.sh preloads jemalloc with freed memory kept (dirty_decay_ms:-1): the trainer re-uses
+the same large buffers every step and page faults cost ~0.3 s per 100 MB on this VM. A data
+worker that runs a network (the surrogate's frozen prior) allocates ever-changing sizes instead,
+and with nothing returned it grew by ~2 GB a minute (15 GB, then OOM-killed). The trainer's
+--worker-decay-ms sets a finite decay in the workers through jemalloc's mallctl (without jemalloc
+this is a no-op). Measured (session 12, surrogate training, one thread + one worker): decay 1000
+ms kept the worker at 0.7 GB, but steps took 12-13 s against ~5 s, so it is not the default.
+"""
+import ctypes
+
+
+def _mallctl():
+    try:
+        f = ctypes.CDLL(None).mallctl
+    except (AttributeError, OSError):
+        return None
+    f.argtypes = [ctypes.c_char_p, ctypes.c_void_p, ctypes.POINTER(ctypes.c_size_t), ctypes.c_void_p, ctypes.c_size_t]
+    f.restype = ctypes.c_int
+    return f
+
+
+def set_decay_ms(ms: int) -> bool:
+    """Dirty and muzzy decay of every jemalloc arena (existing and new) to ``ms``; False when
+    the process is not running on jemalloc."""
+    mallctl = _mallctl()
+    if mallctl is None:
+        return False
+    value = ctypes.c_ssize_t(ms)
+    ok = True
+    for kind in ("dirty", "muzzy"):
+        ok &= mallctl(f"arenas.{kind}_decay_ms".encode(), None, None, ctypes.byref(value), ctypes.sizeof(value)) == 0
+    count = ctypes.c_uint(0)
+    size = ctypes.c_size_t(ctypes.sizeof(count))
+    if mallctl(b"arenas.narenas", ctypes.byref(count), ctypes.byref(size), None, 0) != 0:
+        return False
+    for i in range(count.value):
+        for kind in ("dirty", "muzzy"):  # arenas not initialised yet refuse (EFAULT); new ones get the default above
+            mallctl(f"arena.{i}.{kind}_decay_ms".encode(), None, None, ctypes.byref(value), ctypes.sizeof(value))
+    return ok
+
+
+def decay_ms() -> int:
+    """jemalloc's dirty decay of arena 0 (-1 = kept forever); None without jemalloc."""
+    mallctl = _mallctl()
+    if mallctl is None:
+        return None
+    value = ctypes.c_ssize_t(0)
+    size = ctypes.c_size_t(ctypes.sizeof(value))
+    return value.value if mallctl(b"arena.0.dirty_decay_ms", ctypes.byref(value), ctypes.byref(size), None, 0) == 0 else None
