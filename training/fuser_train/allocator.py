@@ -21,6 +21,10 @@ def _mallctl():
     return f
 
 
+def _write(mallctl, name: str, value) -> bool:
+    return mallctl(name.encode(), None, None, ctypes.byref(value), ctypes.sizeof(value)) == 0
+
+
 def set_decay_ms(ms: int) -> bool:
     """Dirty and muzzy decay of every jemalloc arena (existing and new) to ``ms``; False when
     the process is not running on jemalloc."""
@@ -28,16 +32,14 @@ def set_decay_ms(ms: int) -> bool:
     if mallctl is None:
         return False
     value = ctypes.c_ssize_t(ms)
-    ok = True
-    for kind in ("dirty", "muzzy"):
-        ok &= mallctl(f"arenas.{kind}_decay_ms".encode(), None, None, ctypes.byref(value), ctypes.sizeof(value)) == 0
+    ok = all([_write(mallctl, f"arenas.{kind}_decay_ms", value) for kind in ("dirty", "muzzy")])
     count = ctypes.c_uint(0)
     size = ctypes.c_size_t(ctypes.sizeof(count))
     if mallctl(b"arenas.narenas", ctypes.byref(count), ctypes.byref(size), None, 0) != 0:
         return False
     for i in range(count.value):
         for kind in ("dirty", "muzzy"):  # arenas not initialised yet refuse (EFAULT); new ones get the default above
-            mallctl(f"arena.{i}.{kind}_decay_ms".encode(), None, None, ctypes.byref(value), ctypes.sizeof(value))
+            _write(mallctl, f"arena.{i}.{kind}_decay_ms", value)
     return ok
 
 

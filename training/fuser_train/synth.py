@@ -219,7 +219,6 @@ def settings_generator(spec):
             u = np.random.default_rng([int(seed), 0x5E77]).random()
             pick = min(int(np.searchsorted(cumulative, u, side="right")), len(mixture) - 1)
         return generate_sequence(seed, num_scans, **mixture[pick])
-    gen.mixture, gen.weights = mixture, weights
     return gen
 
 
