@@ -231,6 +231,10 @@ class Engine {
       std::lock_guard<std::mutex> lock(mutex_);
       result = registration_.align(scans);
       uncentre_result(result, offsets, registration_.options().reference);
+      const std::string& method = registration_.options().method;
+      const std::string centred = centring_warning(offsets);
+      if (method != "classical-full" && method != "classical-sparse" && !centred.empty())
+        result.warnings.insert(result.warnings.begin(), centred);
     }
     return result_to_dict(result);
   }

@@ -279,6 +279,23 @@ TEST(BadInputClouds, FarAwayScansAreCentredAndMappedBackExactly) {
   }
 }
 
+TEST(BadInputClouds, FarAwayScansWarnTheLearnedMethodsOnly) {
+  // FUSER reads translation from sensor-frame coordinates; a centred scan has none to give.
+  const Cloud a = engine_test::synthetic_scan(9, 3000, 2.0f);
+  const Pose motion = se3::make_pose(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix(),
+                                     Eigen::Vector3d(0.2, -0.1, 0.05));
+  const Cloud b = transformed(a, se3::inverse(motion));
+  const Pose far_frame = se3::make_pose(Eigen::Matrix3d::Identity(), Eigen::Vector3d(31000.0, -27000.0, 420.0));
+  const AlignResult learned = align_scans({transformed(a, far_frame), b}, options_for("fuser"));
+  EXPECT_TRUE(has_warning(learned, "scan 0: points")) << all_warnings(learned);
+  EXPECT_TRUE(has_warning(learned, "not in a sensor frame")) << all_warnings(learned);
+  const AlignResult near = align_scans({a, b}, options_for("fuser"));
+  EXPECT_FALSE(has_warning(near, "sensor frame")) << all_warnings(near);
+  const AlignResult classical =
+      align_scans({transformed(a, far_frame), transformed(b, far_frame)}, options_for("classical-sparse"));
+  EXPECT_FALSE(has_warning(classical, "sensor frame")) << all_warnings(classical);
+}
+
 TEST(BadInputClouds, UncentreResultIsExact) {
   // Poses/edges of centred scans (scan_i - o_i) mapped back: T_i p = o_ref + T'_i (p - o_i),
   // edges consistent with the poses, information moved so that the quadratic form of a

@@ -88,6 +88,19 @@ def test_float64_far_away_clouds_are_centred_without_precision_loss():
     assert rotation_deg(near.poses[1], motion) < 1.0
 
 
+def test_far_away_clouds_warn_the_learned_methods_only(tiny_model):
+    # FUSER reads translation from sensor-frame coordinates; a centred scan has none to give.
+    a, b, _ = pair()
+    offset = np.array([31000.0, -27000.0, 420.0])
+    far = [a + offset, b + offset]
+    learned = pcl_fuser.register(far, method="fuser", model=tiny_model, threads=2)
+    assert any("not in a sensor frame" in w and "scans 0 1" in w for w in learned.warnings), learned.warnings
+    near = pcl_fuser.register([a, b], method="fuser", model=tiny_model, threads=2)
+    assert not any("sensor frame" in w for w in near.warnings), near.warnings
+    classical = pcl_fuser.register(far, method="classical-sparse", voxel_size=0.1, threads=2)
+    assert not any("sensor frame" in w for w in classical.warnings), classical.warnings
+
+
 def test_float32_far_away_clouds_warn_about_lost_precision():
     a, b, _ = pair()
     offset = np.array([5.0e6, 1.0e7, 0.0])

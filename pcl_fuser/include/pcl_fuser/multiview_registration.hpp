@@ -64,6 +64,10 @@ constexpr int kFuserMinSuperpoints = 8;
 /// double). points: n x 3, row-major, double.
 Eigen::Vector3d centring_offset(const double* points, std::size_t n);
 
+/// Warning for the learned methods when scans were centred (empty if no offset is non-zero):
+/// FUSER reads translation from sensor-frame coordinates, which a far-away scan does not have.
+std::string centring_warning(const std::vector<Eigen::Vector3d>& offsets);
+
 /// Undoes per-scan centring on a result computed from the clouds (scan_i - o_i): poses
 /// T_i <- Translate(o_ref) T_i Translate(-o_i) (so T_ref stays I), edges
 /// T_ij <- Translate(o_i) T_ij Translate(-o_j) with the information moved by the adjoint of

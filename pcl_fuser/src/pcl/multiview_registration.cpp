@@ -202,6 +202,18 @@ Eigen::Vector3d centring_offset(const double* points, std::size_t n) {
   return Eigen::Vector3d(std::round(mean.x()), std::round(mean.y()), std::round(mean.z()));
 }
 
+std::string centring_warning(const std::vector<Eigen::Vector3d>& offsets) {
+  FlaggedScans flagged;
+  for (std::size_t i = 0; i < offsets.size(); ++i)
+    if (!offsets[i].isZero(0.0)) flagged.add(i, offsets[i].norm());
+  if (flagged.count == 0) return "";
+  char range[96];
+  std::snprintf(range, sizeof range, "%.3g to %.3g m", flagged.lo, flagged.hi);
+  return flagged.subject() + ": points " + range +
+         " from the scan's origin, not in a sensor frame; centred for the network, which then places "
+         "them from geometry alone (expect a poorer layout; the classical methods do not depend on the frame)";
+}
+
 void uncentre_result(AlignResult& r, const std::vector<Eigen::Vector3d>& offsets, int reference) {
   bool any = false;
   for (const auto& o : offsets) any = any || !o.isZero(0.0);
@@ -320,7 +332,9 @@ struct MultiviewRegistration::Impl {
       if (w.find("float32 resolution") != std::string::npos) precision.push_back(w);
     const int n = static_cast<int>(scans.size());
     const std::string& m = options.method;
-    const int out_of_range = m == "classical-full" || m == "classical-sparse" ? 0 : warn_scale(scans, r.warnings);
+    const bool learned = m != "classical-full" && m != "classical-sparse";
+    const int out_of_range = learned ? warn_scale(scans, r.warnings) : 0;
+    if (learned && !centring_warning(offsets).empty()) r.warnings.push_back(centring_warning(offsets));
     // A layout of scans mostly outside the training range is no prior at all (the bunny's is
     // off by 130 deg): fuser+icp would spend ICP and fallback pairs on it, and ICP from it
     // can tie wrong edges, so the descriptor-driven sparse graph registers such scans.
