@@ -5,7 +5,8 @@
     result = pcl_fuser.register(clouds, method="classical-full", voxel_size=0.05)
     result.poses          # (N, 4, 4) float64: scan i -> frame of scan `reference`
 
-Clouds are (M, 3) float32 or float64 arrays in each scan's own sensor frame, metres. A pose T_i
+Clouds are (M, 3) float32 or float64 arrays (or open3d.geometry.PointCloud objects: their
+`points` are used) in each scan's own sensor frame, metres. A pose T_i
 maps points of scan i into the common frame (p' = R_i p + t_i); the outputs are gauge-fixed so
 that T_reference = I. Invalid input (too few clouds, an empty or all-NaN cloud, a wrong shape or
 dtype, an unknown method, an unreadable model or file) raises ValueError with a message that
@@ -122,6 +123,8 @@ def _check_clouds(clouds: Sequence[np.ndarray]) -> List[np.ndarray]:
         raise TypeError("clouds must be a list of (M, 3) arrays, got " + type(clouds).__name__)
     out = []
     for i, cloud in enumerate(clouds):
+        if not isinstance(cloud, np.ndarray) and hasattr(cloud, "points"):
+            cloud = cloud.points  # open3d.geometry.PointCloud: Vector3dVector -> (M, 3) float64
         a = np.asarray(cloud)
         if a.dtype not in (np.float32, np.float64):
             raise ValueError(f"clouds[{i}]: dtype must be float32 or float64, got {a.dtype}")
@@ -189,7 +192,7 @@ class Registration:
         return self._engine.options.method
 
     def register(self, clouds: Sequence[np.ndarray]) -> Result:
-        """Registers the clouds (a list of (M, 3) arrays); returns a Result."""
+        """Registers the clouds (a list of (M, 3) arrays or Open3D point clouds); returns a Result."""
         checked = _check_clouds(clouds)
         if self._progress is not None:
             self._progress.error = None
@@ -203,7 +206,7 @@ def register(clouds: Sequence[np.ndarray], method: str = "fuser+icp", reference:
              voxel_size: Optional[float] = None, threads: Optional[int] = None,
              model: Optional[str] = None, surrogate: Optional[str] = None,
              **more: Any) -> Result:
-    """Registers a list of (M, 3) clouds in one call.
+    """Registers a list of (M, 3) clouds (arrays or open3d.geometry.PointCloud) in one call.
 
     method: one of available_methods() ("fuser", "fuser-df", "fuser+icp", "classical-full",
         "classical-sparse").

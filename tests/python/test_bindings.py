@@ -94,6 +94,28 @@ def test_register_real_scans_classical(clip):
 
 
 @needs_clip
+def test_open3d_point_clouds_are_accepted(clip):
+    # Anything with a `points` attribute (open3d.geometry.PointCloud: a Vector3dVector) registers
+    # like the array it holds; open3d itself is optional (bench dependency only).
+    clouds, _ = clip
+    r = pcl_fuser.register(clouds, method="classical-full", voxel_size=VOXEL, threads=2)
+
+    class Holder:
+        def __init__(self, points):
+            self.points = points
+
+    held = pcl_fuser.register([Holder(c.astype(np.float64)) for c in clouds], method="classical-full",
+                              voxel_size=VOXEL, threads=2)
+    np.testing.assert_allclose(held.poses, r.poses, atol=1e-6)
+    with pytest.raises(ValueError, match=r"clouds\[1\]: expected shape \(M, 3\)"):
+        pcl_fuser.register([clouds[0], Holder(np.zeros((5, 2)))], method="classical-full")
+    o3d = pytest.importorskip("open3d")
+    pcds = [o3d.geometry.PointCloud(o3d.utility.Vector3dVector(c.astype(np.float64))) for c in clouds]
+    r3d = pcl_fuser.register(pcds, method="classical-full", voxel_size=VOXEL, threads=2)
+    np.testing.assert_allclose(r3d.poses, r.poses, atol=1e-6)
+
+
+@needs_clip
 def test_register_fuser_model(clip, fuser_model):
     if fuser_model is None:
         pytest.skip("no shipped model and no fuser_random_weights tool")
