@@ -94,8 +94,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         pred, ev_path = os.path.join(tmp, "pred.txt"), os.path.join(tmp, "eval.json")
         for k, folder in enumerate(folders):
-            names = sorted(os.path.splitext(f)[0] for f in os.listdir(folder) if f.endswith(".ply"))
-            meth.write_identity(names, pred)
+            meth.write_baseline("identity", folder, pred)
             per_seq["identity"].append(scores(run_fuser_eval(a.build, folder, pred, ev_path)["prediction"]))
             for models in model_sets:
                 for m in methods:

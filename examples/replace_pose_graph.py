@@ -3,9 +3,11 @@
 
 Input: a SLAM export folder with the keyframe scans (scan_*.ply, or *.ply / *.pcd, sorted by
 name, each in its sensor frame) and the front end's odometry as a TUM trajectory (one line per
-scan, in the same order; default trajectory.tum). pcl_fuser registers the scans globally (no
-initial poses needed: loop closures come for free); the result is put into the odometry's world
-frame at the first scan, so it replaces the optimised trajectory of the original back end.
+scan, in the same order; default trajectory.tum). The default method registers the scans
+globally (the odometry is not needed: loop closures come for free); `--method icp` refines the
+odometry itself (ICP on the pairs it says overlap, RANSAC only for the scans it misplaced; no
+learned weights). The result is put into the odometry's world frame at the first scan, so it
+replaces the optimised trajectory of the original back end.
 
 Output (in --output): trajectory.tum (refined, original timestamps), poses.txt (named poses),
 pose_graph.g2o and pose_graph.json (nodes + the measured pair constraints with information
@@ -33,7 +35,9 @@ stamps, odometry = pcl_fuser.read_tum(args.folder / args.trajectory)
 if len(odometry) != len(clouds):
     raise SystemExit(f"{len(clouds)} scans but {len(odometry)} odometry poses")
 
-result = pcl_fuser.register(clouds, method=args.method, voxel_size=args.voxel, reference=0)
+initial = odometry if args.method == "icp" else None  # icp refines the odometry; the rest ignore it
+result = pcl_fuser.register(clouds, method=args.method, voxel_size=args.voxel, reference=0,
+                            initial_poses=initial)
 # Result poses map each scan into scan 0; the odometry's pose of scan 0 puts them in its world.
 refined = odometry[0] @ result.poses
 for i in np.flatnonzero(~result.registered):  # keep the odometry where registration failed

@@ -213,7 +213,7 @@ class Engine {
     return registration_.options();
   }
 
-  py::dict align(const py::sequence& clouds) {
+  py::dict align(const py::sequence& clouds, const py::object& initial_poses) {
     if (py::isinstance<py::str>(clouds) || py::isinstance<py::array>(clouds))
       throw InvalidInput("clouds: expected a list of (M, 3) arrays");
     // Huge coordinates (georeferenced scans, 1e7 m offsets): a float64 scan farther than
@@ -225,15 +225,26 @@ class Engine {
     std::vector<Cloud> scans = to_clouds(clouds, true, &offsets);
     if (scans.size() < 2)
       throw InvalidInput("need at least two clouds, got " + std::to_string(scans.size()));
+    PoseList initial;
+    if (!initial_poses.is_none()) {
+      initial = array_to_poses(initial_poses, "initial_poses");
+      // The scans reach the engine centred (scan_i - o_i): their initial poses must follow.
+      for (std::size_t i = 0; i < initial.size() && i < offsets.size(); ++i)
+        initial[i].topRightCorner<3, 1>() += initial[i].topLeftCorner<3, 3>() * offsets[i];
+    }
     AlignResult result;
     {
       py::gil_scoped_release release;
       std::lock_guard<std::mutex> lock(mutex_);
+      AlignOptions o = registration_.options();
+      if (!initial_poses.is_none() || !o.initial_poses.empty()) {
+        o.initial_poses = std::move(initial);  // per call: a reused Registration keeps none
+        registration_.set_options(o);
+      }
       result = registration_.align(scans);
       uncentre_result(result, offsets, registration_.options().reference);
-      const std::string& method = registration_.options().method;
       const std::string centred = centring_warning(offsets);
-      if (method != "classical-full" && method != "classical-sparse" && !centred.empty())
+      if (uses_network(registration_.options().method) && !centred.empty())
         result.warnings.insert(result.warnings.begin(), centred);
     }
     return result_to_dict(result);
@@ -284,9 +295,10 @@ PYBIND11_MODULE(_pcl_fuser, m) {
       .def(py::init<const AlignOptions&>(), py::arg("options"))
       .def("set_options", &Engine::set_options, py::arg("options"))
       .def_property_readonly("options", &Engine::options)
-      .def("align", &Engine::align, py::arg("clouds"),
-           "Registers a list of (M, 3) arrays; returns a dict (poses, registered, converged, "
-           "fitness, edges, num_pairs, seconds, warnings). Releases the GIL while it runs.");
+      .def("align", &Engine::align, py::arg("clouds"), py::arg("initial_poses") = py::none(),
+           "Registers a list of (M, 3) arrays (initial_poses: (N, 4, 4), method icp); returns a dict "
+           "(poses, registered, converged, fitness, edges, num_pairs, seconds, warnings). Releases "
+           "the GIL while it runs.");
 
   m.def("available_methods", &available_methods, "Registration methods this build offers.");
   m.def("default_model_path", &default_model_path, py::arg("role") = "prior",

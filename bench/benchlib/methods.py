@@ -2,8 +2,10 @@
 wall time, CPU time and peak RSS are its own, file reading included).
 
   identity              every scan keeps its sensor frame (the baseline; no process)
+  odometry              a drifting odometry from the ground truth (benchlib/odometry.py; no process)
   fuser, fuser-df, fuser+icp, classical-full, classical-sparse
                         fuser_align --method <name>
+  icp                   fuser_align --method icp --init <the odometry baseline's poses>
   open3d-tutorial       bench/open3d_multiway.py --variant tutorial (Open3D's multiway recipe)
   open3d-spanning-tree  bench/open3d_multiway.py --variant spanning-tree (same pairs, MST init)
   pcl-lum               bench_pcl_lum: pcl::registration::LUM on the classical pairwise edges
@@ -12,8 +14,12 @@ import json
 import os
 import re
 
-ALL_METHODS = ("identity", "fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse",
-               "open3d-tutorial", "open3d-spanning-tree", "pcl-lum")
+from . import odometry
+
+ALL_METHODS = ("identity", "odometry", "fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse",
+               "icp", "open3d-tutorial", "open3d-spanning-tree", "pcl-lum")
+BASELINES = ("identity", "odometry")  # poses written directly, no process
+ALIGN_METHODS = ("fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse", "icp")
 FUSER_METHODS = ("fuser", "fuser-df", "fuser+icp")
 # Methods that register all N(N-1)/2 pairs: their cost grows quadratically.
 ALL_PAIRS_METHODS = ("classical-full", "open3d-tutorial", "open3d-spanning-tree", "pcl-lum")
@@ -27,11 +33,15 @@ class Models:
 
 
 def command(method, data_dir, pred_path, ctx):
-    """The command line of `method`, or None for identity. ctx: build dir, threads, models, python."""
+    """The command line of `method`, or None for a baseline. ctx: build dir, threads, models, python."""
     bin_dir, threads = ctx["bin_dir"], str(ctx["threads"])
-    if method in FUSER_METHODS or method.startswith("classical-"):
+    if method in ALIGN_METHODS:
         cmd = [os.path.join(bin_dir, "fuser_align"), "--method", method, "--threads", threads,
                "--out", pred_path]
+        if method == "icp":
+            init = pred_path + ".init.txt"
+            odometry.write_drifted(data_dir, scan_names(data_dir), init)
+            cmd += ["--init", init]
         if method in FUSER_METHODS:
             cmd += ["--model", ctx["models"].prior]
             if method == "fuser-df":
@@ -42,7 +52,7 @@ def command(method, data_dir, pred_path, ctx):
                 "--variant", method[len("open3d-"):], "--out", pred_path, data_dir]
     if method == "pcl-lum":
         return [os.path.join(bin_dir, "bench_pcl_lum"), "--threads", threads, "--out", pred_path, data_dir]
-    if method == "identity":
+    if method in BASELINES:
         return None
     raise ValueError(f"unknown method '{method}' (known: {', '.join(ALL_METHODS)})")
 
@@ -58,7 +68,7 @@ _ALIGN_LINE = re.compile(r"^method \S+: (\d+) scans, (\d+) pairwise registration
 
 def parse_output(method, stdout_text):
     """What the method reports about itself: pair registrations and its own registration time."""
-    if method in FUSER_METHODS or method.startswith("classical-"):
+    if method in ALIGN_METHODS:
         m = _ALIGN_LINE.search(stdout_text)
         if m:
             return {"num_pair_registrations": int(m.group(2)), "internal_seconds": float(m.group(3))}
@@ -73,7 +83,16 @@ def parse_output(method, stdout_text):
     return {}
 
 
-def write_identity(scan_names, path):
+def scan_names(folder):
+    return sorted(os.path.splitext(f)[0] for f in os.listdir(folder) if f.endswith((".ply", ".pcd")))
+
+
+def write_baseline(method, data_dir, path):
+    """identity: every scan at the identity; odometry: the drifted chain of benchlib/odometry.py."""
+    names = scan_names(data_dir)
+    if method == "odometry":
+        odometry.write_drifted(data_dir, names, path)
+        return
     with open(path, "w") as f:
-        for name in scan_names:
+        for name in names:
             f.write(name + " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n")

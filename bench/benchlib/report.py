@@ -3,6 +3,8 @@ import math
 import os
 import sys
 
+from .methods import BASELINES
+
 NO_MODEL = "no trained model"
 ROT_T = ("3", "5", "10", "30", "45")
 TRANS_T = ("0.05", "0.1", "0.25", "0.5", "0.75")
@@ -76,7 +78,7 @@ def runtime_table(runs):
              "| speed-up vs classical-full (wall / CPU) | speed-up vs Open3D tutorial (wall / CPU) |",
              "|---|---|---|---|---|---|---|---|"]
     for r in runs:
-        if r["method"] == "identity":
+        if r["method"] in BASELINES:
             continue
         if r.get("status") != "ok":
             lines.append(f"| {r['method']} | | {r.get('status')}: {r.get('reason', '')} | | | | | |")

@@ -1,6 +1,7 @@
 // fuser_align: registers N scans into one frame with any pcl_fuser method (contract in
 // core/cli_args.hpp). Example:
 //   fuser_align --method fuser+icp --gt data/poses.txt --out poses.g2o --merged merged.ply data/
+//   fuser_align --method icp --init odometry.tum --out refined.txt data/
 #include <cstdio>
 #include <iostream>
 #include <string>
@@ -54,8 +55,9 @@ int main(int argc, char** argv) {
   reexec_with_huge_pages(argv);
   return cli::run_cli("fuser_align", [&]() {
     cli::ArgParser args("fuser_align", "register N partially overlapping scans into one common frame");
-    args.option("method", "NAME", "fuser+icp | fuser | fuser-df | classical-full | classical-sparse",
+    args.option("method", "NAME", "fuser+icp | fuser | fuser-df | classical-full | classical-sparse | icp",
                 AlignOptions{}.method)
+        .option("init", "FILE", "initial poses to refine (method icp): .txt .log .tum .json .g2o, by scan name")
         .option("model", "FILE", "FUSER prior weights (.safetensors); default: the shipped model")
         .option("surrogate", "FILE", "FUSER-DF surrogate weights; default: the shipped model")
         .option("out", "FILE", "write poses; format by extension: .txt .log .tum .json .g2o")
@@ -94,6 +96,10 @@ int main(int argc, char** argv) {
       clock.mark(stage);
       bar.update(stage, f);
     };
+    if (args.has("init") && opt.method != "icp")
+      throw InvalidInput("--init gives the initial poses of --method icp, not of " + opt.method);
+    if (opt.method == "icp" && !args.has("init"))
+      throw InvalidInput("--method icp refines initial poses: give them with --init FILE");
     MultiviewRegistration registration(opt);  // validates the options before any file is read
 
     clock.mark("read");
@@ -104,6 +110,13 @@ int main(int argc, char** argv) {
       std::vector<std::string> missing;
       gt = poses_for_scans(read_poses(args.get("gt")), seq.names, &missing);
       if (!missing.empty()) throw InvalidInput(args.get("gt") + ": no ground-truth pose for scan " + missing.front());
+    }
+
+    if (args.has("init")) {
+      std::vector<std::string> missing;
+      opt.initial_poses = poses_for_scans(read_poses(args.get("init")), seq.names, &missing);
+      if (!missing.empty()) throw InvalidInput(args.get("init") + ": no initial pose for scan " + missing.front());
+      registration.set_options(opt);
     }
 
     const AlignResult result = registration.align(seq.clouds);

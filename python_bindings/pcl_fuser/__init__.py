@@ -191,12 +191,17 @@ class Registration:
     def method(self) -> str:
         return self._engine.options.method
 
-    def register(self, clouds: Sequence[np.ndarray]) -> Result:
-        """Registers the clouds (a list of (M, 3) arrays or Open3D point clouds); returns a Result."""
+    def register(self, clouds: Sequence[np.ndarray], initial_poses: Optional[np.ndarray] = None) -> Result:
+        """Registers the clouds (a list of (M, 3) arrays or Open3D point clouds); returns a Result.
+
+        initial_poses: (N, 4, 4), scan -> any common frame (odometry, GPS/INS, an earlier run);
+        required by method "icp", which refines them, and rejected by the other methods.
+        """
         checked = _check_clouds(clouds)
         if self._progress is not None:
             self._progress.error = None
-        result = _result(self._engine.align(checked))
+        initial = None if initial_poses is None else np.asarray(initial_poses, dtype=np.float64)
+        result = _result(self._engine.align(checked, initial))
         if self._progress is not None and self._progress.error is not None:
             raise self._progress.error
         return result
@@ -205,19 +210,20 @@ class Registration:
 def register(clouds: Sequence[np.ndarray], method: str = "fuser+icp", reference: int = 0,
              voxel_size: Optional[float] = None, threads: Optional[int] = None,
              model: Optional[str] = None, surrogate: Optional[str] = None,
-             **more: Any) -> Result:
+             initial_poses: Optional[np.ndarray] = None, **more: Any) -> Result:
     """Registers a list of (M, 3) clouds (arrays or open3d.geometry.PointCloud) in one call.
 
     method: one of available_methods() ("fuser", "fuser-df", "fuser+icp", "classical-full",
-        "classical-sparse").
+        "classical-sparse", "icp").
     reference: output poses satisfy poses[reference] = I.
     voxel_size: front-end voxel (m); None = the method's default (the model's voxel).
     threads: None = all cores. model / surrogate: weight files; None = the shipped ones.
+    initial_poses: (N, 4, 4) poses to refine, scan -> any common frame; method "icp" only.
     more: max_points_per_cloud, diffusion_steps, diffusion_noise, seed, max_iterations,
         max_correspondence_distance, progress (callable(stage: str, fraction: float)).
     """
     return Registration(method, reference, voxel_size, threads, model, surrogate,
-                        **more).register(clouds)
+                        **more).register(clouds, initial_poses)
 
 
 def available_methods() -> List[str]:

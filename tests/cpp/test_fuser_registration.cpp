@@ -211,6 +211,47 @@ TEST(FuserRegistration, TwoViewSemantics) {
   expect_relative_close(to_pose(reg->getFinalTransformation()), clip().gt[0], clip().gt[2]);
 }
 
+TEST(FuserRegistration, IcpRefinesTheGuessOrTheInitialPoses) {
+  REQUIRE_CLIP();
+  const auto& c = clip().clouds;
+  const auto& gt = clip().gt;
+  // Two-view: icp starts from the guess (PCL's usual meaning), here the truth moved 4 deg / 8 cm.
+  const Pose truth = se3::inverse(gt[0]) * gt[2];
+  Vector6d xi;
+  xi << 0.04, -0.05, 0.03, 0.05, -0.04, 0.05;
+  const Eigen::Matrix4f guess = (truth * se3::exp(xi)).cast<float>();
+  Reg reg;
+  reg.setMethod("icp");
+  reg.setNumberOfThreads(2);
+  reg.setInputSource(c[2]);
+  reg.setInputTarget(c[0]);
+  CloudXYZ out;
+  reg.align(out, guess);
+  ASSERT_TRUE(reg.hasConverged());
+  expect_relative_close(to_pose(reg.getFinalTransformation()), gt[0], gt[2], 1.0, 0.03);
+
+  // Multiview: one initial pose per cloud, in any common frame.
+  Reg multi;
+  multi.setMethod("icp");
+  multi.setNumberOfThreads(2);
+  Reg::Matrix4List initial;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    multi.addInputCloud(c[i]);
+    initial.push_back((gt[i] * se3::exp(xi * (0.5 * static_cast<double>(i)))).cast<float>());
+  }
+  Reg::Matrix4List poses;
+  EXPECT_FALSE(multi.align(poses)) << "icp without initial poses is an error";
+  multi.setInitialPoses(initial);
+  ASSERT_TRUE(multi.align(poses));
+  for (std::size_t i = 0; i < c.size(); ++i)
+    for (std::size_t j = i + 1; j < c.size(); ++j)
+      expect_relative_close(to_pose(poses[i]).inverse() * to_pose(poses[j]), gt[i], gt[j], 1.0, 0.03);
+  multi.setMethod("classical-full");
+  EXPECT_FALSE(multi.align(poses)) << "initial poses belong to icp only";
+  multi.clearInitialPoses();
+  EXPECT_TRUE(multi.align(poses));
+}
+
 TEST(FuserRegistration, IncrementalRegistration) {
   REQUIRE_CLIP();
   pcl::registration::IncrementalRegistration<pcl::PointXYZ> incremental;

@@ -324,3 +324,122 @@ TEST(ReselectAndRefine, TightensClassicalSparseOnRealRgbdFrames) {
   EXPECT_EQ(same.num_pair_registrations, broken.num_pair_registrations);
   EXPECT_FALSE(is_valid_pose(same.poses[3]));
 }
+
+// ---- method icp: refine poses the user already has (odometry, GPS/INS, an earlier run) ----
+
+/// Odometry-like initial poses: the true frame-to-frame motions, each with a random error
+/// (rotation sigma_deg, translation sigma_m per axis), chained, so the error grows along the
+/// sequence; expressed in a map frame far from the scans (UTM-like).
+PoseList drifted_odometry(const PoseList& gt, double sigma_deg, double sigma_m, unsigned seed, const Pose& map) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  PoseList out{map * gt[0]};
+  for (std::size_t i = 1; i < gt.size(); ++i) {
+    Vector6d xi;
+    xi << n(rng), n(rng), n(rng), n(rng), n(rng), n(rng);
+    xi.head<3>() *= sigma_deg * M_PI / 180.0;
+    xi.tail<3>() *= sigma_m;
+    out.push_back(out.back() * se3::inverse(gt[i - 1]) * gt[i] * se3::exp(xi));
+  }
+  return out;
+}
+
+TEST(MethodIcp, RefinesDriftedOdometryOnRealRgbdFrames) {
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/3dmatch_toolbox_rgbd_clip10";
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  const ScanSequence seq = load_scan_folder(dir);
+  const PoseList gt = load_ground_truth(dir, seq.names);
+  const Pose map = se3::make_pose(Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ()).toRotationMatrix(),
+                                  Eigen::Vector3d(31000.0, -27000.0, 420.0));
+  AlignOptions o;
+  o.method = "icp";
+  o.threads = 2;
+  o.reference = 3;
+  o.initial_poses = drifted_odometry(gt, 2.0, 0.04, 5, map);
+  std::vector<int> all(seq.size());
+  for (int i = 0; i < static_cast<int>(seq.size()); ++i) all[i] = i;
+  // The start is several degrees off by the end of the clip ...
+  const PoseList start = se3::gauge_fix(o.initial_poses, 0);
+  const PoseList truth = se3::gauge_fix(gt, 0);
+  EXPECT_GT(se3::rotation_error_deg(start.back().block<3, 3>(0, 0), truth.back().block<3, 3>(0, 0)), 3.0);
+  // ... the refined poses are within what ICP reaches on these frames, in the reference's gauge.
+  const AlignResult r = align_scans(seq.clouds, o);
+  ASSERT_TRUE(r.converged());
+  EXPECT_TRUE(r.poses[3].isIdentity(1e-12));
+  expect_close_to_gt(r.poses, gt, all, 1.0, 0.03);
+  EXPECT_GT(r.num_pair_registrations, 0u);
+  // Deterministic.
+  const AlignResult again = align_scans(seq.clouds, o);
+  for (std::size_t i = 0; i < seq.size(); ++i) EXPECT_TRUE(again.poses[i].isApprox(r.poses[i], 0.0)) << i;
+}
+
+TEST(MethodIcp, FarAwayScansTakeTheirInitialPosesAlong) {
+  // Scans given in a far frame are centred internally; the initial poses must be moved with them.
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/3dmatch_toolbox_rgbd_clip10";
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  const ScanSequence seq = load_scan_folder(dir);
+  const PoseList gt = load_ground_truth(dir, seq.names);
+  const Pose shift = se3::make_pose(Eigen::Matrix3d::Identity(), Eigen::Vector3d(5000.0, 0.0, -3000.0));
+  const PoseList near_start = drifted_odometry(gt, 2.0, 0.04, 5, Pose::Identity());
+  std::vector<Cloud> far;
+  PoseList far_gt;
+  AlignOptions o;
+  o.method = "icp";
+  o.threads = 2;
+  for (std::size_t i = 0; i < seq.size(); ++i) {
+    Cloud c;
+    for (const auto& p : seq.clouds[i]) c.push_back((shift.cast<float>() * p.homogeneous()).head<3>());
+    far.push_back(std::move(c));
+    far_gt.push_back(gt[i] * se3::inverse(shift));  // scan points p + s -> world
+    o.initial_poses.push_back(near_start[i] * se3::inverse(shift));
+  }
+  const AlignResult r = align_scans(far, o);
+  ASSERT_TRUE(r.converged());
+  // No warning at all: not about the frame (icp does not depend on it), and no scan misplaced by
+  // the layout (a layout left in the uncentred frame would be kilometres off and hand over to
+  // classical-sparse, which would hide the mistake in the poses).
+  for (const auto& w : r.warnings) ADD_FAILURE() << w;
+  // Compared on the points (a rotation difference is metres of translation 5 km out).
+  const PoseList p = se3::gauge_fix(r.poses, 0), g = se3::gauge_fix(far_gt, 0);
+  for (std::size_t i = 1; i < seq.size(); ++i) {
+    double worst = 0.0;
+    for (std::size_t k = 0; k < far[i].size(); k += 101) {
+      const Eigen::Vector3d q = far[i][k].cast<double>();
+      worst = std::max(worst, ((p[i] * q.homogeneous()).head<3>() - (g[i] * q.homogeneous()).head<3>()).norm());
+    }
+    EXPECT_LT(worst, 0.06) << "scan " << i;
+  }
+}
+
+TEST(MethodIcp, InitialPosesAreCheckedAndNamed) {
+  const Sample& s = sample();
+  AlignOptions o;
+  o.method = "icp";
+  o.threads = 2;
+  auto message = [&](const AlignOptions& opt) {
+    try {
+      align_scans(s.seq.clouds, opt);
+    } catch (const InvalidInput& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message(o).find("method icp refines initial poses"), std::string::npos) << message(o);
+  o.initial_poses = PoseList(s.seq.size() - 1, Pose::Identity());
+  EXPECT_NE(message(o).find("initial poses: got 7 for 8 scans"), std::string::npos) << message(o);
+  o.initial_poses = s.gt;
+  o.initial_poses[2](0, 0) = 2.0;
+  EXPECT_NE(message(o).find("initial pose 2 is not a rigid transform"), std::string::npos) << message(o);
+  o.initial_poses[2] = invalid_pose();
+  EXPECT_NE(message(o).find("initial pose 2 has non-finite values"), std::string::npos) << message(o);
+  AlignOptions other;
+  other.method = "classical-sparse";
+  other.initial_poses = s.gt;
+  EXPECT_THROW(MultiviewRegistration{other}, InvalidInput);
+  // From the truth itself icp stays there.
+  o.initial_poses = s.gt;
+  const AlignResult r = align_scans(s.seq.clouds, o);
+  std::vector<int> all(s.seq.size());
+  for (int i = 0; i < static_cast<int>(s.seq.size()); ++i) all[i] = i;
+  expect_close_to_gt(r.poses, s.gt, all, 1.0, 0.03);
+}

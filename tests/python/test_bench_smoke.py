@@ -1,4 +1,4 @@
-"""Smoke test of the benchmark driver (bench/run): one tiny synthetic dataset, three methods,
+"""Smoke test of the benchmark driver (bench/run): one tiny synthetic dataset, five methods,
 random tiny FUSER weights; checks that the run JSONs, summary.json and REPORT.md are written and
 parse. No timing asserts."""
 import json
@@ -18,7 +18,7 @@ def test_bench_quick_smoke(tmp_path):
     out = tmp_path / "results"
     no_models = tmp_path / "no_models"  # forces random tiny weights even when trained models are shipped
     no_models.mkdir()
-    methods = ["identity", "classical-sparse", "fuser"]
+    methods = ["identity", "odometry", "classical-sparse", "fuser", "icp"]
     r = subprocess.run(["/usr/bin/python3", str(ROOT / "bench" / "run"), "--quick", "--datasets", "synth_3",
                         "--methods", ",".join(methods), "--scaling", "none", "--random-config", "tiny",
                         "--models", str(no_models), "--build", str(BIN), "--out", str(out)],
@@ -36,6 +36,10 @@ def test_bench_quick_smoke(tmp_path):
     fuser = json.loads((out / "runs" / "synth_3__fuser.json").read_text())
     assert fuser["accuracy_valid"] is False and "random tiny" in fuser["model"]
     assert fuser["num_pair_registrations"] == 0
+    # icp starts from the odometry baseline's poses (the same deterministic chain) and improves it
+    odo, icp = (json.loads((out / "runs" / f"synth_3__{m}.json").read_text()) for m in ("odometry", "icp"))
+    assert "--init" in icp["command"] and odo["command"] == "(odometry poses)"
+    assert icp["metrics"]["all"]["mean_re_deg"] < odo["metrics"]["all"]["mean_re_deg"]
     summary = json.loads((out / "summary.json").read_text())
     assert [x["method"] for x in summary["runs"]] == methods
     report = (out / "REPORT.md").read_text()

@@ -116,6 +116,43 @@ def test_open3d_point_clouds_are_accepted(clip):
 
 
 @needs_clip
+def test_icp_refines_initial_poses(clip):
+    clouds, gt = clip
+    rng = np.random.default_rng(4)
+    start = gt.copy()
+    for T in start[1:]:
+        w = rng.normal(0, 0.05, 3)  # ~5 deg about a random axis, and ~5 cm
+        K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+        T[:3, :3] = T[:3, :3] @ (np.eye(3) + np.sin(np.linalg.norm(w)) / np.linalg.norm(w) * K
+                                 + (1 - np.cos(np.linalg.norm(w))) / np.linalg.norm(w) ** 2 * K @ K)
+        T[:3, 3] += rng.normal(0, 0.05, 3)
+    far = np.array([31000.0, -27000.0, 420.0])  # float64 scans far out: centred in the binding
+    shift = np.eye(4)
+    shift[:3, 3] = far
+    reg = pcl_fuser.Registration(method="icp", threads=2)
+    for pts, init in (([c for c in clouds], start), ([c.astype(np.float64) + far for c in clouds],
+                                                     start @ np.linalg.inv(shift))):
+        r = reg.register(pts, initial_poses=init)
+        assert r.converged and not r.warnings, r.warnings
+        for i in range(3):
+            for j in range(i + 1, 3):
+                G = np.linalg.inv(gt[i]) @ gt[j]
+                T = r.relative_pose(i, j)
+                if pts[0].dtype == np.float64:
+                    T = np.linalg.inv(shift) @ T @ shift  # back to the scans' own frames
+                assert rotation_error_deg(T, G) < 1.0, (i, j)
+                assert np.linalg.norm(T[:3, 3] - G[:3, 3]) < 0.03, (i, j)
+    with pytest.raises(ValueError, match="method icp refines initial poses"):
+        reg.register(clouds)  # not kept from the last call
+    with pytest.raises(ValueError, match="initial poses: got 2 for 3 scans"):
+        reg.register(clouds, initial_poses=start[:2])
+    with pytest.raises(ValueError, match=r"initial_poses: expected an \(N, 4, 4\)"):
+        reg.register(clouds, initial_poses=np.eye(4))
+    with pytest.raises(ValueError, match="used by method 'icp' only"):
+        pcl_fuser.register(clouds, method="classical-full", initial_poses=start)
+
+
+@needs_clip
 def test_register_fuser_model(clip, fuser_model):
     if fuser_model is None:
         pytest.skip("no shipped model and no fuser_random_weights tool")

@@ -149,6 +149,31 @@ def test_bad_ground_truth_and_model_files(scans, tmp_path):
     expect_error(run("--method", "fuser", "--model", model, "--quiet", scans), str(model), "truncated")
 
 
+def test_icp_refines_the_initial_poses_of_init(scans, tmp_path):
+    # scan_001 = (scan_000 - d) @ R, so its pose (into scan_000) is p = R q + d.
+    c, s = np.cos(0.2), np.sin(0.2)
+    truth = np.eye(4)
+    truth[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    truth[:3, 3] = [0.1, 0.05, 0.0]
+    start = truth.copy()
+    start[:3, 3] += [0.06, -0.04, 0.03]  # a few cm and ...
+    c2, s2 = np.cos(0.06), np.sin(0.06)  # ... 3.4 deg off
+    start[:3, :3] = start[:3, :3] @ np.array([[c2, -s2, 0], [s2, c2, 0], [0, 0, 1]])
+    init = tmp_path / "init.txt"
+    init.write_text("scan_000 " + " ".join(map(str, np.eye(4).ravel())) + "\n"
+                    "scan_001 " + " ".join(map(str, start.ravel())) + "\n")
+    out = tmp_path / "refined.txt"
+    p = run("--method", "icp", "--init", init, "--threads", "2", "--quiet", "--out", out, scans)
+    assert p.returncode == 0, p.stderr
+    got = np.array(out.read_text().split("\n")[1].split()[1:], dtype=float).reshape(4, 4)
+    assert np.linalg.norm(got[:3, 3] - truth[:3, 3]) < 0.01, got
+    assert np.abs(got[:3, :3] - truth[:3, :3]).max() < 0.01, got
+    expect_error(run("--method", "icp", "--quiet", scans), "--method icp", "--init")
+    expect_error(run(*FAST, "--init", init, scans), "--init", "classical-sparse")
+    init.write_text("scan_000 " + " ".join(map(str, np.eye(4).ravel())) + "\n")
+    expect_error(run("--method", "icp", "--init", init, "--quiet", scans), str(init), "scan_001")
+
+
 def test_failed_outputs_leave_no_partial_file(scans, tmp_path):
     target = tmp_path / "out.g2o"
     target.mkdir()

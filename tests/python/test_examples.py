@@ -79,21 +79,23 @@ def test_replace_pose_graph_py(folder, tmp_path):
     stamps = [100.5 + k for k in range(len(gt))]
     pcl_fuser.write_tum(d / "trajectory.tum", odometry, stamps)
 
-    out_dir = tmp_path / "refined"
-    run([sys.executable, str(REPO / "examples" / "replace_pose_graph.py"), str(d),
-         "--method", "classical-full", "--voxel", "0.05", "--output", str(out_dir)])
-    got_stamps, refined = pcl_fuser.read_tum(out_dir / "trajectory.tum")
-    np.testing.assert_allclose(got_stamps, stamps)
-    np.testing.assert_allclose(refined[0], odometry[0], atol=1e-6)  # the odometry's world frame
-    before, after = relative_errors(odometry, gt), relative_errors(refined, gt)
-    assert after[:, 0].max() < 5.0 and after[:, 1].max() < 0.1
-    assert after[:, 0].max() < before[:, 0].max() and after[:, 1].max() < before[:, 1].max()
-    for name in ("pose_graph.g2o", "pose_graph.json"):
-        nodes, edges = pcl_fuser.read_pose_graph(out_dir / name)
-        np.testing.assert_allclose(nodes, refined, atol=1e-5)
-        assert edges, name
-    names, poses = pcl_fuser.read_poses(out_dir / "poses.txt")
-    assert names == ["scan_000", "scan_004", "scan_009"]
+    # Global registration (the odometry ignored) and icp (the odometry refined).
+    for method in ("classical-full", "icp"):
+        out_dir = tmp_path / f"refined_{method}"
+        run([sys.executable, str(REPO / "examples" / "replace_pose_graph.py"), str(d),
+             "--method", method, "--voxel", "0.05", "--output", str(out_dir)])
+        got_stamps, refined = pcl_fuser.read_tum(out_dir / "trajectory.tum")
+        np.testing.assert_allclose(got_stamps, stamps)
+        np.testing.assert_allclose(refined[0], odometry[0], atol=1e-6)  # the odometry's world frame
+        before, after = relative_errors(odometry, gt), relative_errors(refined, gt)
+        assert after[:, 0].max() < 5.0 and after[:, 1].max() < 0.1, method
+        assert after[:, 0].max() < before[:, 0].max() and after[:, 1].max() < before[:, 1].max(), method
+        for name in ("pose_graph.g2o", "pose_graph.json"):
+            nodes, edges = pcl_fuser.read_pose_graph(out_dir / name)
+            np.testing.assert_allclose(nodes, refined, atol=1e-5)
+            assert edges, name
+        names, poses = pcl_fuser.read_poses(out_dir / "poses.txt")
+        assert names == ["scan_000", "scan_004", "scan_009"]
 
 
 def test_align_folder_cpp(folder):

@@ -14,8 +14,10 @@
 
 namespace pcl_fuser {
 
-/// Methods: "fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse".
+/// Methods: "fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse", "icp".
 const std::vector<std::string>& available_methods();
+/// True for the methods that run the FUSER network (fuser, fuser-df, fuser+icp).
+bool uses_network(const std::string& method);
 
 /// Shipped model file for a role ("prior" or "surrogate"): $PCL_FUSER_MODEL_DIR, then the
 /// installed share/pcl_fuser/models, then the source tree's models/. Throws FileError if none exists.

@@ -41,6 +41,8 @@ void validate_options(const AlignOptions& o) {
   if (o.diffusion_steps <= 0)
     throw InvalidInput("diffusion steps must be >= 1, got " + std::to_string(o.diffusion_steps));
   if (o.max_iterations < 0) throw InvalidInput("max_iterations must be >= 0");
+  if (o.method != "icp" && !o.initial_poses.empty())
+    throw InvalidInput("initial poses are used by method 'icp' only, not by '" + o.method + "'");
   if (!std::isfinite(o.max_correspondence_distance) || o.max_correspondence_distance < 0)
     throw InvalidInput("max correspondence distance must be a non-negative number of metres");
 }
@@ -157,6 +159,33 @@ int warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warnin
   return flagged.count;
 }
 
+/// The layout of method icp from the user's initial poses: checked (one rigid transform per
+/// scan), gauge-fixed to the reference in double (odometry may live in a map frame kilometres
+/// away) and moved with the scans' centring offsets (scan i was shifted by -o_i).
+PoseList initial_layout(const PoseList& initial, const std::vector<Eigen::Vector3d>& offsets, int reference) {
+  if (initial.empty())
+    throw InvalidInput("method icp refines initial poses: give one per scan (AlignOptions::initial_poses, "
+                       "fuser_align --init FILE, register(..., initial_poses=...))");
+  if (initial.size() != offsets.size())
+    throw InvalidInput("initial poses: got " + std::to_string(initial.size()) + " for " +
+                       std::to_string(offsets.size()) + " scans");
+  for (std::size_t i = 0; i < initial.size(); ++i) {
+    const Pose& T = initial[i];
+    if (!T.allFinite()) throw InvalidInput("initial pose " + std::to_string(i) + " has non-finite values");
+    if (!T.row(3).isApprox(Eigen::RowVector4d(0, 0, 0, 1), 1e-9) || !se3::is_rotation(T.topLeftCorner<3, 3>(), 1e-4))
+      throw InvalidInput("initial pose " + std::to_string(i) +
+                         " is not a rigid transform (rotation block not orthonormal, or bottom row not 0 0 0 1)");
+  }
+  PoseList layout(initial.size());
+  const Pose to_ref = se3::inverse(initial[reference]);
+  for (std::size_t i = 0; i < initial.size(); ++i) {
+    Pose T = to_ref * initial[i] * translation(offsets[i]);
+    T.topLeftCorner<3, 3>() = se3::project_to_rotation(T.topLeftCorner<3, 3>());
+    layout[i] = translation(-offsets[reference]) * T;
+  }
+  return layout;
+}
+
 /// Edges and per-scan fitness of a layout without correspondences (fuser, fuser-df): pairs whose
 /// placed scans share occupied cells.
 void describe_layout(const std::vector<Cloud>& scans, AlignResult& r, int threads) {
@@ -233,9 +262,11 @@ void uncentre_result(AlignResult& r, const std::vector<Eigen::Vector3d>& offsets
 
 const std::vector<std::string>& available_methods() {
   static const std::vector<std::string> methods = {"fuser", "fuser-df", "fuser+icp", "classical-full",
-                                                   "classical-sparse"};
+                                                   "classical-sparse", "icp"};
   return methods;
 }
+
+bool uses_network(const std::string& method) { return method.rfind("fuser", 0) == 0; }
 
 std::string default_model_path(const std::string& role) {
   const std::string file = role == "surrogate" ? kSurrogateFile : kPriorFile;
@@ -307,6 +338,7 @@ struct MultiviewRegistration::Impl {
     lo.reference = options.reference;
     lo.max_correspondence_distance = options.max_correspondence_distance;
     lo.iterations = options.max_iterations;
+    lo.seed = options.seed;
     lo.progress = options.progress;
     return lo;
   }
@@ -332,7 +364,7 @@ struct MultiviewRegistration::Impl {
       if (w.find("float32 resolution") != std::string::npos) precision.push_back(w);
     const int n = static_cast<int>(scans.size());
     const std::string& m = options.method;
-    const bool learned = m != "classical-full" && m != "classical-sparse";
+    const bool learned = uses_network(m);
     const int out_of_range = learned ? warn_scale(scans, r.warnings) : 0;
     if (learned && !centring_warning(offsets).empty()) r.warnings.push_back(centring_warning(offsets));
     // A layout of scans mostly outside the training range is no prior at all (the bunny's is
@@ -343,7 +375,15 @@ struct MultiviewRegistration::Impl {
       r.warnings.push_back("fuser+icp: " + std::to_string(out_of_range) + " of " + std::to_string(n) +
                            " scans are outside the FUSER training range; registered with classical-sparse instead");
 
-    if (m == "classical-full" || m == "classical-sparse" || sparse_instead) {
+    if (m == "icp") {
+      const PoseList layout = initial_layout(options.initial_poses, offsets, options.reference);
+      classical::LayoutRefineOptions lo = layout_refine_options();
+      lo.voxel = options.voxel > 0 ? options.voxel : classical::auto_voxel(scans);  // any scale
+      lo.overlap_voxel = 4.0 * lo.voxel;
+      auto warnings = std::move(r.warnings);
+      r = classical::refine_layout(scans, layout, lo);
+      r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());
+    } else if (m == "classical-full" || m == "classical-sparse" || sparse_instead) {
       classical::ClassicalOptions c;
       c.graph = m == "classical-full" ? "full" : "sparse";
       c.voxel = options.voxel;

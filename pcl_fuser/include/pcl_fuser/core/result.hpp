@@ -26,7 +26,10 @@ struct PairEdge {
 };
 
 struct AlignOptions {
-  std::string method = "fuser+icp";  ///< fuser+icp (default), fuser, fuser-df, classical-full, classical-sparse
+  std::string method = "fuser+icp";  ///< fuser+icp (default), fuser, fuser-df, classical-full, classical-sparse, icp
+  /// Method "icp" only (required there): one pose per scan (scan -> any common frame), e.g.
+  /// odometry, GPS/INS or an earlier run. It is the layout that icp refines, in place of FUSER's.
+  PoseList initial_poses;
   std::string model;             ///< prior weights; empty = the shipped default
   std::string surrogate;         ///< FUSER-DF surrogate weights; empty = the shipped default
   int reference = 0;             ///< gauge: output poses satisfy T_reference = I

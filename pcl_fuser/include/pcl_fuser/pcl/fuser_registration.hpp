@@ -73,8 +73,12 @@ class FuserRegistration : public pcl::Registration<PointT, PointT, Scalar> {
   int getReferenceIndex() const { return reference_; }
 
   // ---- settings ----------------------------------------------------------------------------
-  /// fuser, fuser-df, fuser+icp, classical-full, classical-sparse (see available_methods()).
+  /// fuser, fuser-df, fuser+icp, classical-full, classical-sparse, icp (see available_methods()).
   void setMethod(const std::string& method) { options_.method = method; }
+  /// Method icp: the poses to refine, one per input cloud (cloud -> any common frame: odometry,
+  /// GPS/INS, an earlier run). The two-view align(output, guess) uses the guess instead.
+  void setInitialPoses(const Matrix4List& poses);
+  void clearInitialPoses() { initial_poses_.clear(); }
   const std::string& getMethod() const { return options_.method; }
   /// Prior weights (.safetensors); empty = the shipped default.
   void setModelPath(const std::string& path) { options_.model = path; }
@@ -134,12 +138,13 @@ class FuserRegistration : public pcl::Registration<PointT, PointT, Scalar> {
   void computeTransformation(PointCloudSource& output, const Matrix4& guess) override;
 
  private:
-  bool run(const std::vector<PointCloudConstPtr>& clouds, int reference);
+  bool run(const std::vector<PointCloudConstPtr>& clouds, int reference, const PoseList& initial);
   void clearResult();
   AlignOptions currentOptions(int reference) const;
 
   std::vector<PointCloudConstPtr> clouds_;
   int reference_ = 0;
+  PoseList initial_poses_;
   double voxel_leaf_ = 0.0;
   AlignOptions options_;
   std::unique_ptr<MultiviewRegistration> engine_;  // kept: models stay loaded between calls

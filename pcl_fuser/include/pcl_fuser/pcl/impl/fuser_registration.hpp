@@ -106,8 +106,14 @@ void FuserRegistration<PointT, Scalar>::clearResult() {
 }
 
 template <typename PointT, typename Scalar>
+void FuserRegistration<PointT, Scalar>::setInitialPoses(const Matrix4List& poses) {
+  initial_poses_.clear();
+  for (const auto& T : poses) initial_poses_.push_back(T.template cast<double>());
+}
+
+template <typename PointT, typename Scalar>
 bool FuserRegistration<PointT, Scalar>::run(const std::vector<PointCloudConstPtr>& clouds,
-                                            int reference) {
+                                            int reference, const PoseList& initial) {
   clearResult();
   const char* where = "[pcl_fuser::FuserRegistration::align]";
   if (clouds.size() < 2) {
@@ -135,7 +141,8 @@ bool FuserRegistration<PointT, Scalar>::run(const std::vector<PointCloudConstPtr
   }
 
   try {
-    const AlignOptions options = currentOptions(reference);
+    AlignOptions options = currentOptions(reference);
+    options.initial_poses = initial;
     if (!engine_)
       engine_ = std::make_unique<MultiviewRegistration>(options);
     else
@@ -175,7 +182,7 @@ bool FuserRegistration<PointT, Scalar>::run(const std::vector<PointCloudConstPtr
 
 template <typename PointT, typename Scalar>
 bool FuserRegistration<PointT, Scalar>::align(Matrix4List& poses) {
-  const bool ok = run(clouds_, reference_);
+  const bool ok = run(clouds_, reference_, initial_poses_);
   poses = transformations_;
   if (ok) {
     final_transformation_ = transformation_ = Matrix4::Identity();
@@ -197,7 +204,9 @@ void FuserRegistration<PointT, Scalar>::computeTransformation(PointCloudSource& 
   detail::transform_cloud(output, *moved_source, guess);
   final_transformation_ = transformation_ = guess;
 
-  const bool ok = run({target_, moved_source}, 0);
+  // icp refines the guess: the moved source starts where the target is.
+  const PoseList initial = options_.method == "icp" ? PoseList(2, Pose::Identity()) : PoseList{};
+  const bool ok = run({target_, moved_source}, 0, initial);
   if (ok && isRegistered(1)) {
     final_transformation_ = transformation_ = transformations_[1] * guess;
     transformations_[1] = final_transformation_;
