@@ -366,7 +366,8 @@ struct MultiviewRegistration::Impl {
     const std::string& m = options.method;
     const bool learned = uses_network(m);
     const int out_of_range = learned ? warn_scale(scans, r.warnings) : 0;
-    if (learned && !centring_warning(offsets).empty()) r.warnings.push_back(centring_warning(offsets));
+    if (const std::string centred = centring_warning(offsets); learned && !centred.empty())
+      r.warnings.push_back(centred);
     // A layout of scans mostly outside the training range is no prior at all (the bunny's is
     // off by 130 deg): fuser+icp would spend ICP and fallback pairs on it, and ICP from it
     // can tie wrong edges, so the descriptor-driven sparse graph registers such scans.

@@ -75,11 +75,11 @@ class FuserRegistration : public pcl::Registration<PointT, PointT, Scalar> {
   // ---- settings ----------------------------------------------------------------------------
   /// fuser, fuser-df, fuser+icp, classical-full, classical-sparse, icp (see available_methods()).
   void setMethod(const std::string& method) { options_.method = method; }
+  const std::string& getMethod() const { return options_.method; }
   /// Method icp: the poses to refine, one per input cloud (cloud -> any common frame: odometry,
   /// GPS/INS, an earlier run). The two-view align(output, guess) uses the guess instead.
   void setInitialPoses(const Matrix4List& poses);
   void clearInitialPoses() { initial_poses_.clear(); }
-  const std::string& getMethod() const { return options_.method; }
   /// Prior weights (.safetensors); empty = the shipped default.
   void setModelPath(const std::string& path) { options_.model = path; }
   /// FUSER-DF surrogate weights; empty = the shipped default.
