@@ -61,6 +61,15 @@ def test_register_py(folder, tmp_path):
     assert names == ["scan_000", "scan_004", "scan_009"]
     err = relative_errors(poses, gt)
     assert err[:, 0].max() < 5.0 and err[:, 1].max() < 0.1
+    # --method icp --init: the classical result, every scan moved 3 cm, is refined back.
+    start = poses.copy()
+    start[1:, :3, 3] += 0.03
+    pcl_fuser.write_poses(tmp_path / "init.txt", names, start)
+    out = run([sys.executable, str(REPO / "examples" / "register.py"), str(d), "--method", "icp",
+               "--init", str(tmp_path / "init.txt"), "--voxel", "0.05", "--output", str(tmp_path / "q.txt")])
+    assert "converged: True" in out and "RR 100.0%" in out
+    err = relative_errors(pcl_fuser.read_poses(tmp_path / "q.txt")[1], gt)
+    assert err[:, 0].max() < 5.0 and err[:, 1].max() < 0.1
 
 
 def test_replace_pose_graph_py(folder, tmp_path):
