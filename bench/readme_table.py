@@ -15,7 +15,7 @@ def cell(run):
         return run["status"]
     a = run["metrics"]["all"]
     s = f"{a['rr']:.0f} / {a['median_re_deg']:.2f} / {100 * a['median_te_m']:.2f}"
-    if run["method"] in ("identity", "odometry"):  # baselines: no process
+    if run["method"] in ("identity", "odometry"):  # benchlib.methods.BASELINES: no process
         return s + " / -"
     s += f" / {run['cpu_s']:.1f} ({run['num_pair_registrations']})"
     return s + ("" if run.get("accuracy_valid", True) else " (untrained)")

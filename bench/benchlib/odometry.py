@@ -2,6 +2,7 @@
 with a random error, chained, so the error grows along the sequence the way a SLAM front end's
 does. It is the `odometry` baseline and the initial poses of the `icp` method (deterministic)."""
 import numpy as np
+from fuser_train.se3 import so3_exp
 
 from .scoring import read_pose_text
 
@@ -10,22 +11,13 @@ SIGMA_M = 0.05    # per-frame translation error (per axis)
 SEED = 0
 
 
-def _exp_so3(w):
-    th = np.linalg.norm(w)
-    if th < 1e-12:
-        return np.eye(3)
-    k = w / th
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K
-
-
 def drifted(gt, sigma_deg=SIGMA_DEG, sigma_m=SIGMA_M, seed=SEED):
     """gt: (N, 4, 4) scan -> world in frame order; returns the drifted chain (starts at gt[0])."""
     rng = np.random.default_rng(seed)
     out = [gt[0].copy()]
     for i in range(1, len(gt)):
         noise = np.eye(4)
-        noise[:3, :3] = _exp_so3(rng.normal(0.0, np.radians(sigma_deg), 3))
+        noise[:3, :3] = so3_exp(rng.normal(0.0, np.radians(sigma_deg), 3))
         noise[:3, 3] = rng.normal(0.0, sigma_m, 3)
         out.append(out[-1] @ np.linalg.inv(gt[i - 1]) @ gt[i] @ noise)
     return np.array(out)
