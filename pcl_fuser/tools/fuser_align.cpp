@@ -115,7 +115,13 @@ int main(int argc, char** argv) {
     if (args.has("init")) {
       std::vector<std::string> missing;
       opt.initial_poses = poses_for_scans(read_poses(args.get("init")), seq.names, &missing);
-      if (!missing.empty()) throw InvalidInput(args.get("init") + ": no initial pose for scan " + missing.front());
+      // Scans the file lacks keep invalid_pose(): method icp places them by FPFH + RANSAC.
+      if (missing.size() == seq.size())
+        throw InvalidInput(args.get("init") + ": no initial pose for any scan (names do not match, e.g. " +
+                           missing.front() + ")");
+      if (!missing.empty() && !args.has("quiet"))
+        std::cerr << "fuser_align: " << args.get("init") << " has no pose for " << missing.size()
+                  << " scan(s) (first: " << missing.front() << "); icp places them by FPFH + RANSAC\n";
       registration.set_options(opt);
     }
 

@@ -195,7 +195,8 @@ class Registration:
         """Registers the clouds (a list of (M, 3) arrays or Open3D point clouds); returns a Result.
 
         initial_poses: (N, 4, 4), scan -> any common frame (odometry, GPS/INS, an earlier run);
-        required by method "icp", which refines them, and rejected by the other methods.
+        required by method "icp", which refines them, and rejected by the other methods. A pose
+        of all NaN marks a scan whose pose is unknown: icp places it by FPFH + RANSAC.
         """
         checked = _check_clouds(clouds)
         if self._progress is not None:
@@ -218,7 +219,8 @@ def register(clouds: Sequence[np.ndarray], method: str = "fuser+icp", reference:
     reference: output poses satisfy poses[reference] = I.
     voxel_size: front-end voxel (m); None = the method's default (the model's voxel).
     threads: None = all cores. model / surrogate: weight files; None = the shipped ones.
-    initial_poses: (N, 4, 4) poses to refine, scan -> any common frame; method "icp" only.
+    initial_poses: (N, 4, 4) poses to refine, scan -> any common frame; method "icp" only (an
+        all-NaN pose = unknown, placed by FPFH + RANSAC).
     more: max_points_per_cloud, diffusion_steps, diffusion_noise, seed, max_iterations,
         max_correspondence_distance, progress (callable(stage: str, fraction: float)).
     """

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <limits>
 #include <random>
 
 #include "pcl_fuser/classical/layout_refinement.hpp"
@@ -373,6 +374,28 @@ TEST(MethodIcp, RefinesDriftedOdometryOnRealRgbdFrames) {
   for (std::size_t i = 0; i < seq.size(); ++i) EXPECT_TRUE(again.poses[i].isApprox(r.poses[i], 0.0)) << i;
 }
 
+TEST(MethodIcp, ScansWithoutAnInitialPoseArePlacedByRansac) {
+  // Odometry with gaps (dropped messages, a GPS outage): unknown poses are all NaN.
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/3dmatch_toolbox_rgbd_clip10";
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  const ScanSequence seq = load_scan_folder(dir);
+  const PoseList gt = load_ground_truth(dir, seq.names);
+  AlignOptions o;
+  o.method = "icp";
+  o.threads = 2;
+  o.initial_poses = drifted_odometry(gt, 2.0, 0.04, 5, Pose::Identity());
+  o.initial_poses[4] = invalid_pose();
+  o.initial_poses[9] = invalid_pose();
+  const AlignResult r = align_scans(seq.clouds, o);
+  ASSERT_TRUE(r.converged());
+  std::vector<int> all(seq.size());
+  for (int i = 0; i < static_cast<int>(seq.size()); ++i) all[i] = i;
+  expect_close_to_gt(r.poses, gt, all, 1.0, 0.03);
+  bool said = false;
+  for (const auto& w : r.warnings) said |= w.find("scan(s) 4 9 were misplaced by the layout or had no pose") == 0;
+  EXPECT_TRUE(said) << "no warning names the placed scans";
+}
+
 TEST(MethodIcp, FarAwayScansTakeTheirInitialPosesAlong) {
   // Scans given in a far frame are centred internally; the initial poses must be moved with them.
   const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/3dmatch_toolbox_rgbd_clip10";
@@ -430,8 +453,13 @@ TEST(MethodIcp, InitialPosesAreCheckedAndNamed) {
   o.initial_poses = s.gt;
   o.initial_poses[2](0, 0) = 2.0;
   EXPECT_NE(message(o).find("initial pose 2 is not a rigid transform"), std::string::npos) << message(o);
-  o.initial_poses[2] = invalid_pose();
+  o.initial_poses[2] = s.gt[2];
+  o.initial_poses[2](1, 3) = std::numeric_limits<double>::quiet_NaN();
   EXPECT_NE(message(o).find("initial pose 2 has non-finite values"), std::string::npos) << message(o);
+  o.initial_poses[2] = s.gt[2];
+  o.initial_poses[0] = invalid_pose();  // unknown poses are fine, but not the reference's
+  EXPECT_NE(message(o).find("initial pose 0 is unknown (all NaN), but it is the reference scan"), std::string::npos)
+      << message(o);
   AlignOptions other;
   other.method = "classical-sparse";
   other.initial_poses = s.gt;

@@ -142,6 +142,17 @@ def test_icp_refines_initial_poses(clip):
                     T = np.linalg.inv(shift) @ T @ shift  # back to the scans' own frames
                 assert rotation_error_deg(T, G) < 1.0, (i, j)
                 assert np.linalg.norm(T[:3, 3] - G[:3, 3]) < 0.03, (i, j)
+    gap = start.copy()
+    gap[-1] = np.nan  # unknown: placed by FPFH + RANSAC against its neighbours in scan order
+    r = reg.register(clouds, initial_poses=gap)
+    assert r.converged and any("had no pose" in w for w in r.warnings), r.warnings
+    G = np.linalg.inv(gt[0]) @ gt[-1]
+    assert rotation_error_deg(r.relative_pose(0, len(clouds) - 1), G) < 1.0
+    assert np.linalg.norm(r.relative_pose(0, len(clouds) - 1)[:3, 3] - G[:3, 3]) < 0.03
+    gap[-1] = start[-1]
+    gap[-1, 0, 3] = np.nan
+    with pytest.raises(ValueError, match="has non-finite values"):
+        reg.register(clouds, initial_poses=gap)
     with pytest.raises(ValueError, match="method icp refines initial poses"):
         reg.register(clouds)  # not kept from the last call
     with pytest.raises(ValueError, match="initial poses: got 2 for 3 scans"):

@@ -170,8 +170,15 @@ def test_icp_refines_the_initial_poses_of_init(scans, tmp_path):
     assert np.abs(got[:3, :3] - truth[:3, :3]).max() < 0.01, got
     expect_error(run("--method", "icp", "--quiet", scans), "--method icp", "--init")
     expect_error(run(*FAST, "--init", init, scans), "--init", "classical-sparse")
-    init.write_text("scan_000 " + " ".join(map(str, np.eye(4).ravel())) + "\n")
-    expect_error(run("--method", "icp", "--init", init, "--quiet", scans), str(init), "scan_001")
+    init.write_text("scan_000 " + " ".join(map(str, np.eye(4).ravel())) + "\n")  # scan_001 unknown
+    p = run("--method", "icp", "--init", init, "--threads", "2", "--out", out, scans)
+    assert p.returncode == 0, p.stderr
+    assert "has no pose for 1 scan(s) (first: scan_001); icp places them by FPFH + RANSAC" in p.stderr, p.stderr
+    got = np.array(out.read_text().split("\n")[1].split()[1:], dtype=float).reshape(4, 4)
+    assert np.linalg.norm(got[:3, 3] - truth[:3, 3]) < 0.01, got
+    assert np.abs(got[:3, :3] - truth[:3, :3]).max() < 0.01, got
+    init.write_text("other_000 " + " ".join(map(str, np.eye(4).ravel())) + "\n")
+    expect_error(run("--method", "icp", "--init", init, "--quiet", scans), str(init), "no initial pose for any scan")
 
 
 def test_failed_outputs_leave_no_partial_file(scans, tmp_path):

@@ -110,15 +110,21 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   if (options.fallback_candidates <= 0 || std::all_of(ok.begin(), ok.end(), [](bool b) { return b; })) return r;
 
   // Some scans are not tied to the reference by any ICP edge: the layout put them in the wrong
-  // place. Register each against its most likely partners among the tied scans with FPFH +
-  // RANSAC (no prior), move its whole component by the best such edge, and refine again.
+  // place, or had no pose for them (invalid: method icp with unknown initial poses). Register
+  // each against its most likely partners among the tied scans with FPFH + RANSAC (no prior),
+  // move its whole component by the best such edge, and refine again. The likely partners of a
+  // placed scan overlap it most in the layout; those of an unplaced one are its neighbours in
+  // scan order (sequences overlap their neighbours).
   std::vector<std::pair<int, int>> candidates;  // (tied target, untied source)
   for (int u = 0; u < n; ++u) {
-    if (ok[u] || !is_valid_pose(r.poses[u])) continue;
+    if (ok[u]) continue;
     std::vector<int> partners;
     for (int v = 0; v < n; ++v)
       if (ok[v]) partners.push_back(v);
-    std::stable_sort(partners.begin(), partners.end(), [&](int a, int b) { return overlap[u][a] > overlap[u][b]; });
+    if (is_valid_pose(r.poses[u]))
+      std::stable_sort(partners.begin(), partners.end(), [&](int a, int b) { return overlap[u][a] > overlap[u][b]; });
+    else
+      std::stable_sort(partners.begin(), partners.end(), [&](int a, int b) { return std::abs(a - u) < std::abs(b - u); });
     if (static_cast<int>(partners.size()) > options.fallback_candidates) partners.resize(options.fallback_candidates);
     for (int v : partners) candidates.emplace_back(v, u);
   }
@@ -156,6 +162,10 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
         moved[w] = G * r.poses[w];
         placed << ' ' << w;
       }
+    if (!is_valid_pose(r.poses[p->j])) {  // an unplaced scan is a component of its own
+      moved[p->j] = r.poses[p->i] * p->T_ij;
+      placed << ' ' << p->j;
+    }
     pairs2.emplace_back(std::min(p->i, p->j), std::max(p->i, p->j));
   }
   const auto more = overlapping_pairs(layout_overlap(scans, moved, po), po);
@@ -165,7 +175,7 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options, preprocessed);
   r2.num_pair_registrations = r.num_pair_registrations + pairs2.size();
   std::vector<std::string> warnings{"scan(s)" + placed.str() +
-                                    " were misplaced by the layout; re-placed by FPFH + RANSAC and refined"};
+                                    " were misplaced by the layout or had no pose in it; placed by FPFH + RANSAC and refined"};
   warnings.insert(warnings.end(), r2.warnings.begin(), r2.warnings.end());
   r2.warnings = std::move(warnings);
   return r2;

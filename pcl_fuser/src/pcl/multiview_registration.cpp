@@ -159,9 +159,13 @@ int warn_scale(const std::vector<Cloud>& scans, std::vector<std::string>& warnin
   return flagged.count;
 }
 
+bool all_nan(const Pose& T) { return T.array().isNaN().all(); }
+
 /// The layout of method icp from the user's initial poses: checked (one rigid transform per
-/// scan), gauge-fixed to the reference in double (odometry may live in a map frame kilometres
-/// away) and moved with the scans' centring offsets (scan i was shifted by -o_i).
+/// scan, or invalid_pose() for a scan whose pose is unknown), gauge-fixed to the reference in
+/// double (odometry may live in a map frame kilometres away) and moved with the scans' centring
+/// offsets (scan i was shifted by -o_i). Unknown poses stay invalid: refine_layout places those
+/// scans by FPFH + RANSAC.
 PoseList initial_layout(const PoseList& initial, const std::vector<Eigen::Vector3d>& offsets, int reference) {
   if (initial.empty())
     throw InvalidInput("method icp refines initial poses: give one per scan (AlignOptions::initial_poses, "
@@ -171,7 +175,15 @@ PoseList initial_layout(const PoseList& initial, const std::vector<Eigen::Vector
                        std::to_string(offsets.size()) + " scans");
   for (std::size_t i = 0; i < initial.size(); ++i) {
     const Pose& T = initial[i];
-    if (!T.allFinite()) throw InvalidInput("initial pose " + std::to_string(i) + " has non-finite values");
+    if (all_nan(T)) {
+      if (static_cast<int>(i) == reference)
+        throw InvalidInput("initial pose " + std::to_string(i) +
+                           " is unknown (all NaN), but it is the reference scan: give its pose or pick another reference");
+      continue;
+    }
+    if (!T.allFinite())
+      throw InvalidInput("initial pose " + std::to_string(i) +
+                         " has non-finite values (an unknown pose is all NaN, e.g. invalid_pose())");
     if (!T.row(3).isApprox(Eigen::RowVector4d(0, 0, 0, 1), 1e-9) || !se3::is_rotation(T.topLeftCorner<3, 3>(), 1e-4))
       throw InvalidInput("initial pose " + std::to_string(i) +
                          " is not a rigid transform (rotation block not orthonormal, or bottom row not 0 0 0 1)");
@@ -179,6 +191,10 @@ PoseList initial_layout(const PoseList& initial, const std::vector<Eigen::Vector
   PoseList layout(initial.size());
   const Pose to_ref = se3::inverse(initial[reference]);
   for (std::size_t i = 0; i < initial.size(); ++i) {
+    if (all_nan(initial[i])) {
+      layout[i] = invalid_pose();
+      continue;
+    }
     Pose T = to_ref * initial[i] * translation(offsets[i]);
     T.topLeftCorner<3, 3>() = se3::project_to_rotation(T.topLeftCorner<3, 3>());
     layout[i] = translation(-offsets[reference]) * T;

@@ -29,6 +29,8 @@ struct AlignOptions {
   std::string method = "fuser+icp";  ///< fuser+icp (default), fuser, fuser-df, classical-full, classical-sparse, icp
   /// Method "icp" only (required there): one pose per scan (scan -> any common frame), e.g.
   /// odometry, GPS/INS or an earlier run. It is the layout that icp refines, in place of FUSER's.
+  /// A scan whose pose is unknown gets invalid_pose() (all NaN; not the reference): it is placed
+  /// by FPFH + RANSAC against its neighbours in scan order that have a pose.
   PoseList initial_poses;
   std::string model;             ///< prior weights; empty = the shipped default
   std::string surrogate;         ///< FUSER-DF surrogate weights; empty = the shipped default

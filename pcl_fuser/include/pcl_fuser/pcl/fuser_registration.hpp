@@ -77,7 +77,8 @@ class FuserRegistration : public pcl::Registration<PointT, PointT, Scalar> {
   void setMethod(const std::string& method) { options_.method = method; }
   const std::string& getMethod() const { return options_.method; }
   /// Method icp: the poses to refine, one per input cloud (cloud -> any common frame: odometry,
-  /// GPS/INS, an earlier run). The two-view align(output, guess) uses the guess instead.
+  /// GPS/INS, an earlier run); an all-NaN matrix marks an unknown pose (placed by FPFH + RANSAC).
+  /// The two-view align(output, guess) uses the guess instead.
   void setInitialPoses(const Matrix4List& poses);
   void clearInitialPoses() { initial_poses_.clear(); }
   /// Prior weights (.safetensors); empty = the shipped default.
