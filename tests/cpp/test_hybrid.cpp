@@ -392,7 +392,7 @@ TEST(MethodIcp, ScansWithoutAnInitialPoseArePlacedByRansac) {
   for (int i = 0; i < static_cast<int>(seq.size()); ++i) all[i] = i;
   expect_close_to_gt(r.poses, gt, all, 1.0, 0.03);
   bool said = false;
-  for (const auto& w : r.warnings) said |= w.find("scan(s) 4 9 were misplaced by the layout or had no pose") == 0;
+  for (const auto& w : r.warnings) said |= w.find("scan(s) 4 9 were misplaced by the initial poses or had no pose") == 0;
   EXPECT_TRUE(said) << "no warning names the placed scans";
 }
 

@@ -63,9 +63,9 @@ AlignResult register_sparse_instead(const std::vector<Cloud>& scans, const Align
   co.progress = options.progress;
   AlignResult r = register_classical(scans, co);
   r.num_pair_registrations += layout_pass.num_pair_registrations;
-  r.warnings.insert(r.warnings.begin(), "ICP from the predicted layout tied only " + std::to_string(tied) + " of " +
+  r.warnings.insert(r.warnings.begin(), "ICP from " + options.layout_name + " tied only " + std::to_string(tied) + " of " +
                                             std::to_string(scans.size()) +
-                                            " scans to the reference: layout judged unreliable, "
+                                            " scans to the reference: judged unreliable, "
                                             "registered with classical-sparse instead");
   return r;
 }
@@ -174,8 +174,8 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   pairs2.erase(std::unique(pairs2.begin(), pairs2.end()), pairs2.end());
   AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options, preprocessed);
   r2.num_pair_registrations = r.num_pair_registrations + pairs2.size();
-  std::vector<std::string> warnings{"scan(s)" + placed.str() +
-                                    " were misplaced by the layout or had no pose in it; placed by FPFH + RANSAC and refined"};
+  std::vector<std::string> warnings{"scan(s)" + placed.str() + " were misplaced by " + options.layout_name +
+                                    " or had no pose in it; placed by FPFH + RANSAC and refined"};
   warnings.insert(warnings.end(), r2.warnings.begin(), r2.warnings.end());
   r2.warnings = std::move(warnings);
   return r2;

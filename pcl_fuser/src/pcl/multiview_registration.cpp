@@ -397,6 +397,7 @@ struct MultiviewRegistration::Impl {
       classical::LayoutRefineOptions lo = layout_refine_options();
       lo.voxel = options.voxel > 0 ? options.voxel : classical::auto_voxel(scans);  // any scale
       lo.overlap_voxel = 4.0 * lo.voxel;
+      lo.layout_name = "the initial poses";
       auto warnings = std::move(r.warnings);
       r = classical::refine_layout(scans, layout, lo);
       r.warnings.insert(r.warnings.begin(), warnings.begin(), warnings.end());

@@ -6,6 +6,7 @@
 // ICP edge ties to the reference (the layout misplaced them), against a few partners.
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "pcl_fuser/classical/classical_pipeline.hpp"
@@ -39,6 +40,8 @@ struct LayoutRefineOptions {
   /// degrees off. Costs ~2x the ICP pairs; false = one round.
   bool reselect_round = true;
   std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
+  /// What the layout is, in warnings ("the predicted layout", "the initial poses").
+  std::string layout_name = "the predicted layout";
   ProgressCallback progress;
 };
 
