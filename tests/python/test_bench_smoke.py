@@ -72,3 +72,23 @@ def test_heldout_compares_model_folders(tmp_path):
     assert all(v["pairs"] > 0 for v in icp)
     bad = subprocess.run(cmd + ["--models", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert bad.returncode != 0 and "fuser_small_prior.safetensors" in bad.stderr
+
+
+def test_icp_gaps_leaves_every_fourth_pose_out(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "bench"))
+    monkeypatch.syspath_prepend(str(ROOT / "training"))
+    from benchlib import methods
+    data = tmp_path / "seq"
+    data.mkdir()
+    names = [f"scan_{k:03d}" for k in range(9)]
+    with open(data / "poses.txt", "w") as f:
+        for k, n in enumerate(names):
+            (data / f"{n}.ply").write_text("")  # only the names are read
+            f.write(n + " " + " ".join(map(str, [1, 0, 0, 0.1 * k, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1])) + "\n")
+    ctx = {"bin_dir": str(BIN), "threads": 1}
+    for method, kept in (("icp", names), ("icp-gaps", [n for k, n in enumerate(names) if k not in (3, 7)])):
+        pred = str(tmp_path / f"{method}.txt")
+        cmd = methods.command(method, str(data), pred, ctx)
+        assert cmd[cmd.index("--method") + 1] == "icp"
+        init = cmd[cmd.index("--init") + 1]
+        assert [line.split()[0] for line in open(init)] == kept
