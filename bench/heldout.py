@@ -64,7 +64,14 @@ def scores(ev):
 
 
 def mean(rows):
-    return {k: sum(r[k] for r in rows) / len(rows) for k in rows[0]}
+    """Mean over sequences; a median is undefined (None) where every pair of a sequence failed
+    (no valid pose but the reference's): those sequences are left out of that mean."""
+    out = {}
+    for k in rows[0]:
+        vals = [r[k] for r in rows if r[k] is not None]
+        out[k] = sum(vals) / len(vals) if vals else float("nan")
+    out["undefined"] = sum(r["RE"] is None for r in rows)
+    return out
 
 
 def main():
@@ -112,12 +119,17 @@ def main():
             f"({len(folders)} sequences, all pairs); mean over sequences, fuser_align --threads {a.threads}.")
     lines = [head, "", "| model | method | RR % | median RE (deg) | median TE (m) | RE<3deg % | TE<0.05m % | ICP pairs |",
              "|---|---|---|---|---|---|---|---|"]
+    notes = []
     for key, rows in per_seq.items():
         model, _, m = key.rpartition(" | ") if " | " in key else ("-", "", key)
         v = mean(rows)
         pairs = sum(r.get("pairs", 0) for r in rows)
         lines.append(f"| {model} | {m} | {v['RR']:.1f} | {v['RE']:.2f} | {v['TE']:.3f} | {v['RE<3']:.1f} | "
                      f"{v['TE<0.05']:.1f} | {pairs if m != 'identity' else '-'} |")
+        if v["undefined"]:
+            notes.append(f"{model} {m}: every pair failed in {v['undefined']} sequence(s); "
+                         "their median RE / TE are left out of the means (RR counts them as 0)")
+    lines += [""] + notes if notes else []
     print("\n".join(lines))
     if a.out:
         with open(a.out, "w") as f:

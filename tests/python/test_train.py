@@ -135,6 +135,12 @@ def test_worker_decay_option(tmp_path):
         raise AssertionError("--worker-decay-ms -2 was accepted")
     except ValueError as e:
         assert "--worker-decay-ms" in str(e), str(e)
+    for opt in ("--purge-minutes", "--worker-purge-minutes"):
+        try:
+            train(_args(tmp_path / "a", "--steps", "0", opt, "-1"), generator=_gen, log=lambda *_: None)
+            raise AssertionError(f"{opt} -1 was accepted")
+        except ValueError as e:
+            assert opt in str(e), str(e)
     # A data worker started with a decay (a no-op without jemalloc) still feeds the trainer.
     res = train(_args(tmp_path / "b", "--steps", "2", "--workers", "1", "--worker-decay-ms", "1000"),
                 generator=_gen, log=lambda *_: None)

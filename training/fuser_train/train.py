@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .allocator import set_decay_ms
+from .allocator import purge_every, purging, set_decay_ms
 from .config import ModelConfig
 from .losses import total_loss
 from .model import Fuser
@@ -64,6 +64,11 @@ def build_parser():
     ap.add_argument("--worker-decay-ms", type=int, default=-1,
                     help="jemalloc decay in data workers (-1 = keep freed memory, as cpu_env.sh sets; "
                          "1000 bounds a surrogate worker's memory at ~2.5x slower steps)")
+    ap.add_argument("--purge-minutes", type=float, default=5.0,
+                    help="with jemalloc keeping freed memory (cpu_env.sh): give it back to the kernel this "
+                         "often in the trainer (0 = never; a mixed-mode prior run grew to 21 GB in 85 min)")
+    ap.add_argument("--worker-purge-minutes", type=float, default=1.0,
+                    help="the same in each data worker (0 = never; a surrogate worker grew ~2.5 GB a minute)")
     ap.add_argument("--synth-settings", default="{}",
                     help="JSON kwargs for synth.generate_sequence, or a weighted list of them "
                          "(a mixture; see synth.settings_generator)")
@@ -120,13 +125,15 @@ def save_checkpoint(path: Path, model, opt, state: dict, stream_rng, args):
     os.replace(tmp, path)
 
 
-def _init_worker(decay_ms, worker_id):
+def _init_worker(decay_ms, purge_minutes, worker_id):
     """Data workers leave SIGTERM / SIGINT to the trainer, which stops them after its
-    checkpoint; with --worker-decay-ms they give freed memory back (allocator.py)."""
+    checkpoint; they give freed memory back every --worker-purge-minutes, or continuously with
+    --worker-decay-ms (allocator.py)."""
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if decay_ms >= 0:
         set_decay_ms(decay_ms)
+    purge_every(60.0 * purge_minutes)
 
 
 class StopRequest:
@@ -171,6 +178,10 @@ def train(args, generator=None, log=print):
             raise ValueError(f"--{name.replace('_', '-')} must be finite and >= 0, got {w}")
     if args.worker_decay_ms < -1:
         raise ValueError(f"--worker-decay-ms must be -1 (keep freed memory) or >= 0, got {args.worker_decay_ms}")
+    for name in ("purge_minutes", "worker_purge_minutes"):
+        m = getattr(args, name)
+        if not (np.isfinite(m) and m >= 0):
+            raise ValueError(f"--{name.replace('_', '-')} must be finite and >= 0 (0 = never), got {m}")
     if args.init_weights and (args.resume or args.init_from_pi3):
         raise ValueError("--init-weights cannot be combined with --resume or --init-from-pi3")
     init_model = None
@@ -212,7 +223,8 @@ def train(args, generator=None, log=print):
         torch.multiprocessing.set_sharing_strategy("file_system")
         batches = iter(torch.utils.data.DataLoader(stream, batch_size=None, num_workers=args.workers,
                                                    persistent_workers=True, prefetch_factor=2,
-                                                   worker_init_fn=functools.partial(_init_worker, args.worker_decay_ms)))
+                                                   worker_init_fn=functools.partial(_init_worker, args.worker_decay_ms,
+                                                                                    args.worker_purge_minutes)))
     else:
         batches = iter(stream)
     validator = Validator(gen, cfg, args.val_seeds, args.val_scans, args.data_dir, seed=10_000_000 + args.seed)
@@ -223,7 +235,7 @@ def train(args, generator=None, log=print):
     budget = args.minutes * 60.0
     last = {}
     ema = None
-    with StopRequest() as stop:
+    with StopRequest() as stop, purging(60.0 * args.purge_minutes):
         while step < args.steps and time.time() - t_start < budget and stop.signum is None:
             t0 = time.time()
             batch, tg = next(batches)
