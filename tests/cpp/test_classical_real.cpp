@@ -1,6 +1,8 @@
 // Classical pipeline on the real shared sequences (skipped if the data folder is absent).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -101,3 +103,31 @@ INSTANTIATE_TEST_SUITE_P(SharedData, ClassicalReal,
                                            Case{"3dmatch_toolbox_rgbd_clip10", 0.3, 95.0, 3.0},
                                            Case{"stanford_bunny", 0.01, 80.0, 3.0}),
                          [](const auto& info) { return std::string(info.param.name); });
+
+TEST(ClassicalRealReference, AnIsolatedReferenceNamesOneThatRegistersMore) {
+  // Scan 0 (the reference) shares nothing with the others: every other scan stays unregistered
+  // (poses are relative to the reference), and the warning says which reference would do better.
+  const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/3dmatch_toolbox_rgbd_clip10";
+  if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;
+  ScanSequence seq = load_scan_folder(dir);
+  seq.clouds.resize(6);
+  Cloud ball;  // a sphere of 1.5 m radius in front of the camera
+  for (int k = 0; k < 4000; ++k) {
+    const double z = -1.0 + 2.0 * (k + 0.5) / 4000.0, phi = 2.399963 * k, r = std::sqrt(1.0 - z * z);
+    ball.push_back(Eigen::Vector3f(1.5 * r * std::cos(phi), 1.5 * r * std::sin(phi), 1.5 * z + 3.0));
+  }
+  seq.clouds[0] = ball;
+  classical::ClassicalOptions opt;
+  opt.graph = "sparse";
+  const AlignResult r = classical::register_classical(seq.clouds, opt);
+  EXPECT_EQ(std::count(r.registered.begin(), r.registered.end(), true), 1);
+  bool said = false;
+  for (const auto& w : r.warnings)
+    said |= w.find("reference scan 0 is linked to 1 of 6 scans (itself included); with reference scan 1, 5 would be "
+                   "registered") == 0;
+  EXPECT_TRUE(said);
+  opt.reference = 1;  // ... and it does
+  const AlignResult r1 = classical::register_classical(seq.clouds, opt);
+  EXPECT_EQ(std::count(r1.registered.begin(), r1.registered.end(), true), 5);
+  for (const auto& w : r1.warnings) EXPECT_EQ(w.find("with reference scan"), std::string::npos) << w;
+}

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -242,6 +243,30 @@ void joint_refine(const std::vector<ScanFeatures>& feats, const std::vector<std:
   poses = se3::gauge_fix(poses, static_cast<std::size_t>(reference));
 }
 
+/// The reference scan reaches fewer than half of the scans: poses are relative to it, so the rest
+/// stay unregistered even where they are linked among themselves. Says which reference (the first
+/// scan of the largest other group) would register more, so the user can pick it.
+void suggest_reference(int n, const std::vector<RelativePose>& rel, const SyncResult& sync, const ClassicalOptions& opt,
+                       double voxel, std::vector<std::string>& warnings) {
+  const int placed = static_cast<int>(std::count(sync.registered.begin(), sync.registered.end(), true));
+  if (2 * placed >= n) return;
+  const std::vector<int> label = connected_components(n, rel);
+  std::map<int, int> size;
+  for (int v = 0; v < n; ++v)
+    if (label[v] != label[opt.reference]) ++size[label[v]];
+  int root = -1;
+  for (const auto& [first, count] : size)
+    if (root < 0 || count > size[root]) root = first;
+  if (root < 0) return;
+  const SyncResult alt = synchronize(n, rel, sync_options(root, opt.robust_loss, voxel));
+  const int would = static_cast<int>(std::count(alt.registered.begin(), alt.registered.end(), true));
+  if (would <= placed) return;
+  warnings.push_back("reference scan " + std::to_string(opt.reference) + " is linked to " + std::to_string(placed) +
+                     " of " + std::to_string(n) + " scans (itself included); with reference scan " +
+                     std::to_string(root) + ", " + std::to_string(would) +
+                     " would be registered (AlignOptions::reference, fuser_align --reference, reference=)");
+}
+
 }  // namespace
 
 AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalOptions& opt) {
@@ -296,6 +321,7 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   out.poses = sync.poses;
   out.registered = sync.registered;
   for (const auto& w : sync.warnings) out.warnings.push_back(w);
+  suggest_reference(n, rel, sync, opt, voxel, out.warnings);
   std::vector<bool> accepted(graph.pairs.size(), false);
   for (std::size_t e = 0; e < rel.size(); ++e)
     if (sync.edge_accepted[e]) accepted[rel_pair[e]] = true;
