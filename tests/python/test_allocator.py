@@ -13,6 +13,15 @@ CHECK = ("from fuser_train import allocator; print(allocator.decay_ms(), allocat
          "allocator.decay_ms())")
 
 
+def _jemalloc():
+    """The jemalloc library to preload (Debian's, or the one cpu_env.sh fetched); skips without one."""
+    libs = (glob.glob("/usr/lib/x86_64-linux-gnu/libjemalloc.so.2")
+            + glob.glob(os.path.expanduser("~/.cache/fuser_cpu_env/usr/lib/x86_64-linux-gnu/libjemalloc.so.2")))
+    if not libs:
+        pytest.skip("no libjemalloc.so.2 here (training/cpu_env.sh fetches one)")
+    return libs[0]
+
+
 def _run(env):
     env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"), **env)
     res = subprocess.run([sys.executable, "-c", CHECK], env=env, capture_output=True, text=True, timeout=120)
@@ -28,11 +37,8 @@ def test_without_jemalloc_it_is_a_no_op():
 
 
 def test_with_jemalloc_the_decay_changes():
-    libs = (glob.glob("/usr/lib/x86_64-linux-gnu/libjemalloc.so.2")
-            + glob.glob(os.path.expanduser("~/.cache/fuser_cpu_env/usr/lib/x86_64-linux-gnu/libjemalloc.so.2")))
-    if not libs:
-        pytest.skip("no libjemalloc.so.2 here (training/cpu_env.sh fetches one)")
-    before, ok, after = _run({"LD_PRELOAD": libs[0], "MALLOC_CONF": "dirty_decay_ms:-1,muzzy_decay_ms:-1"})
+    lib = _jemalloc()
+    before, ok, after = _run({"LD_PRELOAD": lib, "MALLOC_CONF": "dirty_decay_ms:-1,muzzy_decay_ms:-1"})
     assert (before, ok, after) == ("-1", "True", "1000")
 
 
@@ -45,11 +51,8 @@ PURGE = ("import torch; from fuser_train import allocator\n"
 
 
 def test_purge_gives_kept_memory_back():
-    libs = (glob.glob("/usr/lib/x86_64-linux-gnu/libjemalloc.so.2")
-            + glob.glob(os.path.expanduser("~/.cache/fuser_cpu_env/usr/lib/x86_64-linux-gnu/libjemalloc.so.2")))
-    if not libs:
-        pytest.skip("no libjemalloc.so.2 here (training/cpu_env.sh fetches one)")
-    env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"), LD_PRELOAD=libs[0],
+    lib = _jemalloc()
+    env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"), LD_PRELOAD=lib,
                MALLOC_CONF="dirty_decay_ms:-1,muzzy_decay_ms:-1")
     res = subprocess.run([sys.executable, "-c", PURGE], env=env, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
