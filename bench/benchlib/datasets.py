@@ -10,7 +10,10 @@ Names:
                   never seen in training;
   synthvideo_<N>  the same generator in video mode (a smooth hand-held RGB-D path, adjacent
                   frames overlapping like clip10's raw frames), seed BENCH_SEED_BASE + 10^6 + N:
-                  the long frame-rate sequences (60+ scans) that the 50 real raw frames cannot give.
+                  the long frame-rate sequences (60+ scans) that the 50 real raw frames cannot give;
+  lidar_<N>       N keyframes of a 32-beam spinning LiDAR driving down a synthetic street
+                  (fuser_train.lidar, 1.5-4 m apart), seed BENCH_SEED_BASE + 2 * 10^6 + N;
+  lidarloop_<N>   the same, out and back in the other lane (loop closures), seed + 3 * 10^6.
 """
 import os
 import re
@@ -20,6 +23,7 @@ from dataclasses import dataclass
 
 BENCH_SEED_BASE = 900_000_000
 VIDEO_SEED_OFFSET = 1_000_000
+LIDAR_SEED_OFFSET = {"lidar": 2_000_000, "lidarloop": 3_000_000}
 REAL_SETS = ("3dmatch_redkitchen_frag6", "3dmatch_toolbox_rgbd_clip10", "stanford_bunny")
 RGBD_FRAMES = range(8, 58)  # the 50 raw frames of the clip
 
@@ -85,7 +89,19 @@ def prepare(name, shared_data, work_dir, repo_root, python="/usr/bin/python3"):
             _run_python(python, repo_root, ["-m", "fuser_train.synth", "--seed", str(seed), "--scans", str(n),
                                             *extra, "--out", folder])
         return Dataset(name, "synthetic", folder, n, " ".join(["fuser_train.synth --seed", str(seed), "--scans", str(n), *extra]))
-    raise ValueError(f"unknown dataset '{name}' (known: {', '.join(REAL_SETS)}, rgbd_every<K>, synth_<N>, synthvideo_<N>)")
+    m = re.fullmatch(r"(lidar|lidarloop)_(\d+)", name)
+    if m:
+        n = int(m.group(2))
+        if n < 2:
+            return Dataset(name, "synthetic", note="skipped: need at least 2 scans")
+        folder = os.path.join(work_dir, name)
+        args = ["--seed", str(synth_seed(n) + LIDAR_SEED_OFFSET[m.group(1)]), "--scans", str(n),
+                "--mode", "loop" if m.group(1) == "lidarloop" else "drive"]
+        if not _ready(folder):
+            _run_python(python, repo_root, ["-m", "fuser_train.lidar", *args, "--out", folder])
+        return Dataset(name, "synthetic", folder, n, " ".join(["fuser_train.lidar", *args]))
+    raise ValueError(f"unknown dataset '{name}' (known: {', '.join(REAL_SETS)}, rgbd_every<K>, synth_<N>, "
+                     "synthvideo_<N>, lidar_<N>, lidarloop_<N>)")
 
 
 def _run_python(python, repo_root, args):
