@@ -10,7 +10,8 @@ fuser_train.synth --seed S --scans N (never seen in training, which uses seeds <
 once under --work. Every run is fuser_align, scored by fuser_eval; the table gives, per model and
 method, the mean over sequences of RR, median RE and TE, RE < 3 deg and TE < 0.05 m (all pairs),
 with the identity baseline. This is how a candidate prior is compared with the shipped one before
-the real-data benchmark (bench/run --models DIR).
+the real-data benchmark (bench/run --models DIR). Classical methods (e.g. classical-sparse) may be
+listed too, as a baseline on the same sequences; they ignore the model folder.
 """
 import argparse
 import json
@@ -88,8 +89,8 @@ def main():
     a = ap.parse_args()
     methods = [m for m in a.methods.split(",") if m]
     for m in methods:
-        if m not in meth.FUSER_METHODS:
-            raise SystemExit(f"heldout.py: unknown method '{m}' (known: {', '.join(meth.FUSER_METHODS)})")
+        if m not in meth.ALL_METHODS:
+            raise SystemExit(f"heldout.py: unknown method '{m}' (known: {', '.join(meth.ALL_METHODS)})")
     for tool in ("fuser_align", "fuser_eval"):
         if not os.path.isfile(os.path.join(a.build, tool)):
             raise SystemExit(f"heldout.py: {a.build} has no {tool} (build the project, or pass --build)")

@@ -111,10 +111,12 @@ TEST(LayoutRefinement, RecoversGroundTruthFromFuserLikeErrors) {
   expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
 }
 
-TEST(LayoutRefinement, PairsPickedAgainFromTheRefinedPosesFixACentimetreLevelBias) {
-  // A real FUSER layout of the sample a few degrees off: ICP from it settles scans 5-7 ~9 cm off
-  // (their bridges to scans 0-4 converge to a nearby wrong minimum together). The second round,
-  // on the pairs that overlap most at the refined poses, brings every scan within 1 cm.
+TEST(LayoutRefinement, RealFuserLayoutRefinesWithinACentimetreInOneRoundAndInTwo) {
+  // A real FUSER layout of the sample a few degrees off. Before line-like neighbourhoods lost their
+  // normals, ICP from it settled scans 5-7 ~9 cm off and only the second round (pairs picked again
+  // at the refined poses) fixed them; now one round is within a centimetre and the second must
+  // keep it there. The pairs of scans 2-4 observe one translation weakly: a degeneracy test that
+  // frees it lets them slide 25-40 cm (pairwise.cpp).
   const auto& s = sample();
   const PoseList layout = poses_for_scans(
       read_poses(std::string(PCL_FUSER_SOURCE_DIR) + "/tests/data/synthetic_room_fuser_layout.txt"), s.seq.names);
@@ -125,12 +127,15 @@ TEST(LayoutRefinement, PairsPickedAgainFromTheRefinedPosesFixACentimetreLevelBia
   o.reselect_round = true;
   const AlignResult two = classical::refine_layout(s.seq.clouds, layout, o);
   const PoseList g = se3::gauge_fix(s.gt, 0), p1 = se3::gauge_fix(one.poses, 0), p2 = se3::gauge_fix(two.poses, 0);
-  double worst1 = 0, worst2 = 0;
+  double worst1 = 0, worst2 = 0, initial = 0;
+  const PoseList l = se3::gauge_fix(layout, 0);
   for (std::size_t i = 0; i < g.size(); ++i) {
+    initial = std::max(initial, se3::translation_error(l[i].block<3, 1>(0, 3), g[i].block<3, 1>(0, 3)));
     worst1 = std::max(worst1, se3::translation_error(p1[i].block<3, 1>(0, 3), g[i].block<3, 1>(0, 3)));
     worst2 = std::max(worst2, se3::translation_error(p2[i].block<3, 1>(0, 3), g[i].block<3, 1>(0, 3)));
   }
-  EXPECT_GT(worst1, 0.03) << "the layout no longer shows the one-round bias; pick another";
+  EXPECT_GT(initial, 0.05) << "the layout is already close; the test would show nothing";
+  EXPECT_LT(worst1, 0.01);
   EXPECT_LT(worst2, 0.01);
   EXPECT_GT(two.num_pair_registrations, one.num_pair_registrations);
 }

@@ -151,11 +151,12 @@ void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std:
 }
 
 /// FPFH + RANSAC for the pairs whose ICP edge failed or scored below `below`; a RANSAC edge
-/// replaces the ICP one when it scores higher (and passes the free-space check where it applies).
+/// replaces the ICP one when it scores higher, passes the free-space check where it applies and
+/// turns the pair by no more than global_fallback_max_turn_deg from the prior (where set).
 /// Features are computed only for the scans involved.
-void global_fallback(const std::vector<Cloud>& scans, std::vector<PairResult>& results, std::vector<bool>& usable,
-                     double below, double min_score, double voxel, const FreeSpaceCheck* free_space,
-                     const RefineOptions& opt) {
+void global_fallback(const std::vector<Cloud>& scans, const PoseList& initial, std::vector<PairResult>& results,
+                     std::vector<bool>& usable, double below, double min_score, double voxel,
+                     const FreeSpaceCheck* free_space, const RefineOptions& opt) {
   std::vector<std::size_t> redo;
   std::vector<int> needed;
   for (std::size_t k = 0; k < results.size(); ++k)
@@ -182,6 +183,10 @@ void global_fallback(const std::vector<Cloud>& scans, std::vector<PairResult>& r
     const int i = results[k].i, j = results[k].j;
     PairResult g = register_pair(feats[i], feats[j], i, j, pw, pair_seed(opt.seed, i, j));
     if (free_space && g.valid && violates_free_space(g, *free_space)) continue;
+    if (g.valid && opt.global_fallback_max_turn_deg > 0 && is_valid_pose(initial[i]) && is_valid_pose(initial[j])) {
+      const Eigen::Matrix3d prior = initial[i].topLeftCorner<3, 3>().transpose() * initial[j].topLeftCorner<3, 3>();
+      if (se3::rotation_error_deg(prior, g.T_ij.topLeftCorner<3, 3>()) > opt.global_fallback_max_turn_deg) continue;
+    }
     if (g.valid && g.score >= min_score && (!usable[k] || g.score > results[k].score)) {
       results[k] = g;
       usable[k] = true;
@@ -429,7 +434,7 @@ AlignResult refine_with_pairs(const std::vector<Cloud>& scans, const PoseList& i
       opt.free_space.max_violation < 1.0 && reject_free_space_violations(results, opt.free_space) >= 0;
   for (std::size_t k = 0; k < results.size(); ++k) usable[k] = results[k].valid && results[k].score >= opt.min_score;
   if (opt.global_fallback_score > 0)
-    global_fallback(scans, results, usable, opt.global_fallback_score, opt.min_score, voxel,
+    global_fallback(scans, initial, results, usable, opt.global_fallback_score, opt.min_score, voxel,
                     free_space_applied ? &opt.free_space : nullptr, opt);
   drop_residual_outliers(results, usable);
 

@@ -24,9 +24,11 @@ std::vector<std::pair<int, int>> overlapping_pairs(const std::vector<std::vector
   return pairs;
 }
 
+/// layout_rotation_trusted: the layout is the caller's (RANSAC may not overrule its rotations by
+/// more than the ICP gate), not one that a per-scan RANSAC fallback just moved scans in.
 AlignResult refine_on_pairs(const std::vector<Cloud>& scans, const PoseList& layout,
                             const std::vector<std::pair<int, int>>& pairs, const LayoutRefineOptions& options,
-                            const std::shared_ptr<PreprocessedScans>& preprocessed) {
+                            const std::shared_ptr<PreprocessedScans>& preprocessed, bool layout_rotation_trusted) {
   RefineOptions ro;
   ro.voxel = options.voxel;
   ro.threads = options.threads;
@@ -34,6 +36,7 @@ AlignResult refine_on_pairs(const std::vector<Cloud>& scans, const PoseList& lay
   if (options.max_correspondence_distance > 0) ro.max_correspondence_distance = options.max_correspondence_distance;
   if (options.iterations > 0) ro.iterations = options.iterations;
   ro.global_fallback_score = options.fallback_score;
+  if (layout_rotation_trusted) ro.global_fallback_max_turn_deg = ro.max_rotation_change_deg;
   ro.seed = options.seed;
   ro.progress = options.progress;
   ro.preprocessed = preprocessed;
@@ -86,35 +89,81 @@ int tied_to_reference(const AlignResult& r, int n, int reference) {
   return k;
 }
 
-/// One pass: ICP on the pairs the layout picks, RANSAC for what it misplaced, classical-sparse
-/// if the layout was judged unreliable.
-AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& layout,
-                               const LayoutRefineOptions& options,
-                               const std::shared_ptr<PreprocessedScans>& preprocessed) {
-  if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
-    throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
-                       std::to_string(options.min_tied_fraction));
-  if (options.progress) options.progress("select pairs", 0.0);
-  const PairSelectionOptions po = pair_options(options);
-  const auto overlap = layout_overlap(scans, layout, po);
-  const auto pairs = overlapping_pairs(overlap, po);
-  AlignResult r = refine_on_pairs(scans, layout, pairs, options, preprocessed);
-  r.num_pair_registrations = pairs.size();
+/// The edges into the tied scans that place the untied components. Trusted placements first: per
+/// component, the edge whose placement the most other candidate edges of the component agree with
+/// (within 5 deg and `max_shift` at the component, weighted by their scores; the best score breaks
+/// ties), if another agrees or it keeps the layout's rotation within `max_turn_deg`. A room scores
+/// well turned by 90 or 180 deg against a single partner, but the wrong turns of different
+/// partners disagree: on the bundled room a scan whose only good partner was misplaced had four
+/// edges, 66 to 145 deg off and none agreeing, and the best-scoring one placed it 94 deg off,
+/// where ICP then tied it to four scans at overlap ~0.5. If some component has a trusted
+/// placement, only those move (the others are tried again once these are placed: their layout
+/// may be right, and their partners wrong); if none has, each takes its best-scoring edge. An
+/// unplaced scan (no layout pose) is a component of its own and always takes its best edge.
+std::map<int, const PairResult*> fallback_placements(const std::vector<PairResult>& results, const PoseList& poses,
+                                                        const std::vector<int>& label, double min_score,
+                                                        double max_shift, double max_turn_deg) {
+  struct Vote {  // the motion G an edge applies to its component (an unplaced scan: its pose)
+    const PairResult* p;
+    int comp;
+    bool placed;
+    Pose G;
+    Eigen::Vector3d at;  // where placements are compared: the moved scan's layout position
+  };
+  std::vector<Vote> votes;
+  for (const auto& p : results) {
+    if (!p.valid || p.score < min_score) continue;
+    const bool placed = is_valid_pose(poses[p.j]);
+    const Pose G = placed ? Pose(poses[p.i] * p.T_ij * se3::inverse(poses[p.j])) : Pose(poses[p.i] * p.T_ij);
+    const Eigen::Vector3d at = placed ? Eigen::Vector3d(poses[p.j].topRightCorner<3, 1>()) : Eigen::Vector3d::Zero();
+    votes.push_back({&p, label[p.j], placed, G, at});
+  }
+  std::map<int, std::pair<double, const Vote*>> best_trusted, best_any;  // component -> (support, vote)
+  for (const auto& a : votes) {
+    double support = 0.0;
+    bool agreed = false;
+    for (const auto& b : votes) {
+      if (b.comp != a.comp) continue;
+      const double drot = se3::rotation_error_deg(a.G.topLeftCorner<3, 3>(), b.G.topLeftCorner<3, 3>());
+      const double dt = ((a.G.topLeftCorner<3, 3>() - b.G.topLeftCorner<3, 3>()) * a.at + a.G.topRightCorner<3, 1>() -
+                         b.G.topRightCorner<3, 1>()).norm();
+      if (drot < 5.0 && dt < max_shift) {
+        support += b.p->score;
+        agreed = agreed || &b != &a;
+      }
+    }
+    const bool keeps_turn = se3::rotation_error_deg(Eigen::Matrix3d::Identity(), a.G.topLeftCorner<3, 3>()) <= max_turn_deg;
+    const bool trusted = !a.placed || agreed || keeps_turn;
+    for (auto* m : {&best_trusted, &best_any}) {
+      if (m == &best_trusted && !trusted) continue;
+      auto it = m->find(a.comp);
+      if (it == m->end() || support > it->second.first + 1e-9 ||
+          (support > it->second.first - 1e-9 && a.p->score > it->second.second->p->score))
+        (*m)[a.comp] = {support, &a};
+    }
+  }
+  bool any_trusted = false;
+  for (const auto& [comp, k] : best_trusted) any_trusted = any_trusted || k.second->placed;
+  std::map<int, const PairResult*> out;
+  for (const auto& [comp, k] : any_trusted ? best_trusted : best_any) out[comp] = k.second->p;
+  return out;
+}
+
+/// Scans `r` left untied to the reference by any ICP edge: the layout put them in the wrong
+/// place, or had no pose for them (invalid: method icp with unknown initial poses). Registers each
+/// against its most likely partners among the tied scans with FPFH + RANSAC (no prior), moves
+/// components by fallback_placements and refines again; `note` names the scans moved (empty:
+/// none, and `r` is returned with the RANSAC pairs counted). The likely partners of a placed
+/// scan overlap it most in `overlap` (at r's poses); those of an unplaced one are its neighbours
+/// in scan order (sequences overlap their neighbours).
+AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResult& r,
+                               const std::vector<std::vector<double>>& overlap, const LayoutRefineOptions& options,
+                               const std::shared_ptr<PreprocessedScans>& preprocessed, std::string& note) {
   const int n = static_cast<int>(scans.size());
-  // Tied = registered and connected to the reference by accepted ICP edges.
   const std::vector<int> label = accepted_components(r, n);
   std::vector<bool> ok(n);
   for (int v = 0; v < n; ++v) ok[v] = r.registered[v] && label[v] == label[options.reference];
-  const int tied = static_cast<int>(std::count(ok.begin(), ok.end(), true));
-  if (tied < options.min_tied_fraction * n) return register_sparse_instead(scans, r, tied, options);
-  if (options.fallback_candidates <= 0 || std::all_of(ok.begin(), ok.end(), [](bool b) { return b; })) return r;
-
-  // Some scans are not tied to the reference by any ICP edge: the layout put them in the wrong
-  // place, or had no pose for them (invalid: method icp with unknown initial poses). Register
-  // each against its most likely partners among the tied scans with FPFH + RANSAC (no prior),
-  // move its whole component by the best such edge, and refine again. The likely partners of a
-  // placed scan overlap it most in the layout; those of an unplaced one are its neighbours in
-  // scan order (sequences overlap their neighbours).
+  if (std::all_of(ok.begin(), ok.end(), [](bool b) { return b; })) return r;
   std::vector<std::pair<int, int>> candidates;  // (tied target, untied source)
   for (int u = 0; u < n; ++u) {
     if (ok[u]) continue;
@@ -141,16 +190,13 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   pw.voxel = pre.voxel;
   const auto results = register_pairs(feats, candidates, pw, options.threads, options.seed, options.progress);
 
-  std::map<int, const PairResult*> best;  // untied component label -> best edge into the tied set
-  for (const auto& p : results) {
-    if (!p.valid || p.score < options.fallback_min_score) continue;
-    const PairResult*& b = best[label[p.j]];
-    if (!b || p.score > b->score) b = &p;
-  }
-  r.num_pair_registrations += candidates.size();
+  const std::map<int, const PairResult*> best = fallback_placements(
+      results, r.poses, label, options.fallback_min_score, 10.0 * pre.voxel, RefineOptions().max_rotation_change_deg);
+  AlignResult unchanged = r;
+  unchanged.num_pair_registrations += candidates.size();
   if (best.empty()) {
-    r.warnings.push_back("fallback FPFH + RANSAC found no edge for the scans the layout misplaced");
-    return r;
+    unchanged.warnings.push_back("fallback FPFH + RANSAC found no edge for the scans the layout misplaced");
+    return unchanged;
   }
   PoseList moved = r.poses;
   std::vector<std::pair<int, int>> pairs2;
@@ -168,17 +214,47 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
     }
     pairs2.emplace_back(std::min(p->i, p->j), std::max(p->i, p->j));
   }
+  const PairSelectionOptions po = pair_options(options);
   const auto more = overlapping_pairs(layout_overlap(scans, moved, po), po);
   pairs2.insert(pairs2.end(), more.begin(), more.end());
   std::sort(pairs2.begin(), pairs2.end());
   pairs2.erase(std::unique(pairs2.begin(), pairs2.end()), pairs2.end());
-  AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options, preprocessed);
-  r2.num_pair_registrations = r.num_pair_registrations + pairs2.size();
-  std::vector<std::string> warnings{"scan(s)" + placed.str() + " were misplaced by " + options.layout_name +
-                                    " or had no pose in it; placed by FPFH + RANSAC and refined"};
-  warnings.insert(warnings.end(), r2.warnings.begin(), r2.warnings.end());
-  r2.warnings = std::move(warnings);
+  AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options, preprocessed, false);
+  r2.num_pair_registrations = unchanged.num_pair_registrations + pairs2.size();
+  note = "scan(s)" + placed.str() + " were misplaced by " + options.layout_name +
+         " or had no pose in it; placed by FPFH + RANSAC and refined";
   return r2;
+}
+
+/// One pass: ICP on the pairs the layout picks, RANSAC for what it misplaced, classical-sparse
+/// if the layout was judged unreliable.
+AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& layout,
+                               const LayoutRefineOptions& options,
+                               const std::shared_ptr<PreprocessedScans>& preprocessed) {
+  if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
+    throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
+                       std::to_string(options.min_tied_fraction));
+  if (options.progress) options.progress("select pairs", 0.0);
+  const PairSelectionOptions po = pair_options(options);
+  const auto overlap = layout_overlap(scans, layout, po);
+  const auto pairs = overlapping_pairs(overlap, po);
+  AlignResult r = refine_on_pairs(scans, layout, pairs, options, preprocessed, true);
+  r.num_pair_registrations = pairs.size();
+  const int n = static_cast<int>(scans.size());
+  const int tied = tied_to_reference(r, n, options.reference);
+  if (tied < options.min_tied_fraction * n) return register_sparse_instead(scans, r, tied, options);
+  if (options.fallback_candidates <= 0 || tied == n) return r;
+  // Twice at most: the second time for components left where they were the first time.
+  std::vector<std::string> placed_notes;
+  for (int round = 0; round < 2; ++round) {
+    std::string note;
+    r = place_untied_scans(scans, r, round == 0 ? overlap : layout_overlap(scans, r.poses, po), options,
+                           preprocessed, note);
+    if (note.empty()) break;
+    placed_notes.push_back(note);
+  }
+  r.warnings.insert(r.warnings.begin(), placed_notes.begin(), placed_notes.end());
+  return r;
 }
 
 }  // namespace
@@ -199,8 +275,8 @@ AlignResult reselect_and_refine(const std::vector<Cloud>& scans, const AlignResu
   LayoutRefineOptions o2 = options;
   o2.max_correspondence_distance = 3.0 * (options.voxel > 0 ? options.voxel : auto_voxel(scans));
   o2.fallback_score = 0.0;  // the poses are already verified; a RANSAC edge would only add noise
-  AlignResult r2 = refine_on_pairs(scans, first.poses, pairs, o2, preprocessed ? preprocessed
-                                                                             : std::make_shared<PreprocessedScans>());
+  AlignResult r2 = refine_on_pairs(scans, first.poses, pairs, o2,
+                                   preprocessed ? preprocessed : std::make_shared<PreprocessedScans>(), true);
   const int n = static_cast<int>(scans.size());
   if (tied_to_reference(r2, n, options.reference) < tied_to_reference(first, n, options.reference)) {
     AlignResult r = first;

@@ -162,6 +162,8 @@ struct Accum {
   Vector6d g = Vector6d::Zero();
   double sq = 0.0;
   int count = 0;
+  Eigen::Vector3d sum_x = Eigen::Vector3d::Zero();  ///< of the moved source points (centroid)
+  double sum_xx = 0.0;                              ///< of their squared norms (spread)
 };
 
 /// One linearisation of point-to-plane ICP at T; weights: Cauchy with scale c (0 = unweighted).
@@ -196,6 +198,8 @@ Accum linearise(const ScanFeatures& target, const ScanFeatures& source, const Po
     acc.H.noalias() += w * J * J.transpose();
     acc.g.noalias() += w * r * J;
     acc.sq += r * r;
+    acc.sum_x += x;
+    acc.sum_xx += x.squaredNorm();
     ++acc.count;
   }
   return acc;
@@ -203,8 +207,25 @@ Accum linearise(const ScanFeatures& target, const ScanFeatures& source, const Po
 
 /// Gauss-Newton step restricted to the well-observed directions of H (eigen-decomposition,
 /// components with eigenvalue < ratio x max are zeroed) instead of letting noise slide the pose
-/// along an unobserved direction.
-Vector6d degeneracy_aware_step(const Matrix6d& H, const Vector6d& g, double ratio) {
+/// along an unobserved direction. The eigenvalues are compared in coordinates that do not depend
+/// on where the scan frame's origin is: the rotation is taken about the correspondences' centroid
+/// c and measured as arc length at kDegeneracyArm x their RMS spread L. About the origin, rotation
+/// eigenvalues grow with the squared distance of the scene, so a scene 80 m from it had every
+/// translation frozen at its initial value. At 1 x L, translations that a small indoor overlap
+/// observes weakly were freed and slid to wrong minima (tens of centimetres on the bundled
+/// synthetic room from a FUSER layout); 3 x L keeps them frozen as about the sensor origin there.
+constexpr double kDegeneracyArm = 3.0;
+
+Vector6d degeneracy_aware_step(const Accum& acc, double ratio) {
+  const double n = std::max(1, acc.count);
+  const Eigen::Vector3d c = acc.sum_x / n;
+  const double arm = kDegeneracyArm * std::sqrt(std::max(1e-12, acc.sum_xx / n - c.squaredNorm()));
+  // xi = A y with y = (w', v'): w = w' / arm, v = c x w + v' (rotation about c).
+  Matrix6d A = Matrix6d::Identity();
+  A.topLeftCorner<3, 3>() /= arm;
+  A.bottomLeftCorner<3, 3>() = se3::hat(c) / arm;
+  const Matrix6d H = A.transpose() * acc.H * A;
+  const Vector6d g = A.transpose() * acc.g;
   const Eigen::SelfAdjointEigenSolver<Matrix6d> es(H);
   const Vector6d lam = es.eigenvalues();
   const double lmax = lam.maxCoeff();
@@ -213,7 +234,7 @@ Vector6d degeneracy_aware_step(const Matrix6d& H, const Vector6d& g, double rati
   Vector6d y = Vector6d::Zero();
   for (int k = 0; k < 6; ++k)
     if (lam[k] > std::max(ratio, 1e-12) * lmax) y[k] = b[k] / lam[k];
-  return es.eigenvectors() * y;
+  return A * (es.eigenvectors() * y);
 }
 
 }  // namespace
@@ -227,7 +248,7 @@ IcpResult icp_point_to_plane(const ScanFeatures& target, const ScanFeatures& sou
     for (int it = 0; it < opt.iterations_per_stage; ++it) {
       const Accum acc = linearise(target, source, res.T, max_d, stride, max_d / 3.0, opt.normal_cos);
       if (acc.count < 6) break;
-      const Vector6d delta = degeneracy_aware_step(acc.H, acc.g, opt.degeneracy_ratio);
+      const Vector6d delta = degeneracy_aware_step(acc, opt.degeneracy_ratio);
       if (!delta.allFinite()) break;
       res.T = se3::exp(delta) * res.T;
       if (delta.norm() < opt.convergence) break;

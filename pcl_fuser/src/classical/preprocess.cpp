@@ -4,8 +4,9 @@
 #include <omp.h>
 #include <pcl/common/common.h>
 #include <pcl/features/fpfh_omp.h>
-#include <pcl/features/normal_3d_omp.h>
 #include <pcl/filters/voxel_grid.h>
+
+#include <Eigen/Eigenvalues>
 
 #include <algorithm>
 #include <cmath>
@@ -68,6 +69,53 @@ std::size_t occupied_voxels(const Cloud& scan, double voxel) {
   return cells.size();
 }
 
+/// Unit normal (towards the sensor origin) and curvature of each point from the covariance of its
+/// radius neighbourhood, as pcl::NormalEstimation, but NaN where the neighbourhood is not a
+/// surface: when its middle eigenvalue is below min_surface x the largest, the points lie on a
+/// line (one LiDAR ring on the far ground, a thin pole, a depth edge) and the smallest eigenvector
+/// is any direction around it; such normals tilted point-to-plane ICP by tenths of a degree.
+/// Covariances are accumulated in double about the query point (coordinates of 100 m lose the
+/// centimetre spread in float).
+pcl::PointCloud<pcl::Normal> surface_normals(const pcl::PointCloud<pcl::PointXYZ>::Ptr& cloud, double radius,
+                                             double min_surface, int threads) {
+  SerialKdSearch<pcl::PointXYZ> search(false);
+  search.setInputCloud(cloud);
+  pcl::PointCloud<pcl::Normal> normals;
+  normals.resize(cloud->size());
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const long n = static_cast<long>(cloud->size());
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 256)
+  for (long k = 0; k < n; ++k) {
+    pcl::Normal& out = normals[k];
+    out.normal_x = out.normal_y = out.normal_z = out.curvature = nan;
+    pcl::Indices idx;
+    std::vector<float> d2;
+    const pcl::PointXYZ& q = (*cloud)[k];
+    if (search.radiusSearch(q, radius, idx, d2) < 3) continue;
+    const Eigen::Vector3d o = q.getVector3fMap().cast<double>();
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d sxx = Eigen::Matrix3d::Zero();
+    for (const auto i : idx) {
+      const Eigen::Vector3d d = (*cloud)[i].getVector3fMap().cast<double>() - o;
+      sum += d;
+      sxx.noalias() += d * d.transpose();
+    }
+    const double m = double(idx.size());
+    const Eigen::Vector3d mean = sum / m;
+    const Eigen::Matrix3d cov = sxx / m - mean * mean.transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+    const Eigen::Vector3d lam = es.eigenvalues().cwiseMax(0.0);  // ascending
+    if (!(lam[2] > 0) || lam[1] < min_surface * lam[2]) continue;
+    Eigen::Vector3d nn = es.eigenvectors().col(0);
+    if (nn.dot(-o) < 0) nn = -nn;  // towards the sensor at the scan-frame origin
+    out.normal_x = float(nn.x());
+    out.normal_y = float(nn.y());
+    out.normal_z = float(nn.z());
+    out.curvature = float(lam[0] / lam.sum());
+  }
+  return normals;
+}
+
 }  // namespace
 
 double auto_voxel(const std::vector<Cloud>& scans, std::size_t target_points) {
@@ -122,14 +170,7 @@ ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const Pr
   grid.setLeafSize(float(opt.voxel), float(opt.voxel), float(opt.voxel));
   grid.filter(*down);
 
-  pcl::PointCloud<pcl::Normal> normals;
-  auto search = std::make_shared<SerialKdSearch<pcl::PointXYZ>>();
-  pcl::NormalEstimationOMP<pcl::PointXYZ, pcl::Normal> ne(static_cast<unsigned>(threads));
-  ne.setInputCloud(down);
-  ne.setSearchMethod(search);
-  ne.setRadiusSearch(opt.normal_radius * opt.voxel);
-  ne.setViewPoint(0.f, 0.f, 0.f);  // sensor origin of the scan frame
-  ne.compute(normals);
+  const auto normals = surface_normals(down, opt.normal_radius * opt.voxel, opt.min_surface, threads);
 
   // Keep points with a valid normal.
   pcl::PointCloud<pcl::PointXYZ>::Ptr kept(new pcl::PointCloud<pcl::PointXYZ>);

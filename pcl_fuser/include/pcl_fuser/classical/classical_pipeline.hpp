@@ -64,6 +64,11 @@ struct RefineOptions {
   /// RANSAC + ICP (no prior), and the better-scoring of the two is kept: a badly wrong prior
   /// costs RANSAC on its pairs only. 0 = off (ICP from the prior only).
   double global_fallback_score = 0.0;
+  /// A fallback RANSAC edge that turns its pair more than this from the prior is not taken (0 =
+  /// any turn). For a prior trusted in rotation: a room scores well turned by 90 or 180 deg, and
+  /// on the bundled one such an edge (121 deg off, overlap score 0.37 against its ICP edge's
+  /// 0.06) outvoted the one correct edge of its scan.
+  double global_fallback_max_turn_deg = 0.0;
   std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
   FreeSpaceCheck free_space;                 ///< see free_space.hpp; max_violation >= 1 turns it off
   std::string robust_loss = "cauchy";

@@ -38,6 +38,8 @@ struct IcpOptions {
   double normal_cos = 0.5;
   /// Directions of the 6-DoF update whose Hessian eigenvalue is below degeneracy_ratio x the
   /// largest are left at the initial value (a corridor or a floor does not observe sliding).
+  /// Compared with rotations about the correspondences' centroid, as arc length at 3x their RMS
+  /// spread, so the test does not depend on how far the scene is from the scan frame's origin.
   double degeneracy_ratio = 1e-2;
 };
 

@@ -24,6 +24,9 @@ using FeatureCloud = pcl::PointCloud<Feature>;
 struct PreprocessOptions {
   double voxel = 0.0;            ///< leaf size in metres; must be > 0 (see auto_voxel)
   double normal_radius = 2.5;    ///< normal estimation radius, in voxels
+  /// Points whose neighbourhood is line-like (middle / largest covariance eigenvalue below this)
+  /// have no normal and are dropped.
+  double min_surface = 0.02;
   double feature_radius = 5.0;   ///< FPFH radius, in voxels
   bool compute_features = true;  ///< false: points + normals only (ICP refinement)
   int threads = 0;               ///< <= 0: all cores
