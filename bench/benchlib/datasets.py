@@ -80,28 +80,27 @@ def prepare(name, shared_data, work_dir, repo_root, python="/usr/bin/python3"):
     m = re.fullmatch(r"synth(video)?_(\d+)", name)
     if m:
         n = int(m.group(2))
-        if n < 2:
-            return Dataset(name, "synthetic", note="skipped: need at least 2 scans")
-        folder = os.path.join(work_dir, name)
         seed = synth_seed(n) + (VIDEO_SEED_OFFSET if m.group(1) else 0)
-        extra = ["--mode", "video"] if m.group(1) else []
-        if not _ready(folder):
-            _run_python(python, repo_root, ["-m", "fuser_train.synth", "--seed", str(seed), "--scans", str(n),
-                                            *extra, "--out", folder])
-        return Dataset(name, "synthetic", folder, n, " ".join(["fuser_train.synth --seed", str(seed), "--scans", str(n), *extra]))
+        return _generated(name, n, python, repo_root, work_dir, "fuser_train.synth",
+                          ["--seed", str(seed), "--scans", str(n), *(["--mode", "video"] if m.group(1) else [])])
     m = re.fullmatch(r"(lidar|lidarloop)_(\d+)", name)
     if m:
         n = int(m.group(2))
-        if n < 2:
-            return Dataset(name, "synthetic", note="skipped: need at least 2 scans")
-        folder = os.path.join(work_dir, name)
-        args = ["--seed", str(synth_seed(n) + LIDAR_SEED_OFFSET[m.group(1)]), "--scans", str(n),
-                "--mode", "loop" if m.group(1) == "lidarloop" else "drive"]
-        if not _ready(folder):
-            _run_python(python, repo_root, ["-m", "fuser_train.lidar", *args, "--out", folder])
-        return Dataset(name, "synthetic", folder, n, " ".join(["fuser_train.lidar", *args]))
+        return _generated(name, n, python, repo_root, work_dir, "fuser_train.lidar",
+                          ["--seed", str(synth_seed(n) + LIDAR_SEED_OFFSET[m.group(1)]), "--scans", str(n),
+                           "--mode", "loop" if m.group(1) == "lidarloop" else "drive"])
     raise ValueError(f"unknown dataset '{name}' (known: {', '.join(REAL_SETS)}, rgbd_every<K>, synth_<N>, "
                      "synthvideo_<N>, lidar_<N>, lidarloop_<N>)")
+
+
+def _generated(name, n, python, repo_root, work_dir, module, args):
+    """A sequence written by a training-package generator (`python -m module args --out DIR`)."""
+    if n < 2:
+        return Dataset(name, "synthetic", note="skipped: need at least 2 scans")
+    folder = os.path.join(work_dir, name)
+    if not _ready(folder):
+        _run_python(python, repo_root, ["-m", module, *args, "--out", folder])
+    return Dataset(name, "synthetic", folder, n, " ".join([module, *args]))
 
 
 def _run_python(python, repo_root, args):
