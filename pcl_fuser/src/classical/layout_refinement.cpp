@@ -101,8 +101,8 @@ int tied_to_reference(const AlignResult& r, int n, int reference) {
 /// may be right, and their partners wrong); if none has, each takes its best-scoring edge. An
 /// unplaced scan (no layout pose) is a component of its own and always takes its best edge.
 std::map<int, const PairResult*> fallback_placements(const std::vector<PairResult>& results, const PoseList& poses,
-                                                        const std::vector<int>& label, double min_score,
-                                                        double max_shift, double max_turn_deg) {
+                                                     const std::vector<int>& label, double min_score,
+                                                     double max_shift, double max_turn_deg) {
   struct Vote {  // the motion G an edge applies to its component (an unplaced scan: its pose)
     const PairResult* p;
     int comp;
