@@ -192,9 +192,10 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
 
   const std::map<int, const PairResult*> best = fallback_placements(
       results, r.poses, label, options.fallback_min_score, 10.0 * pre.voxel, RefineOptions().max_rotation_change_deg);
-  AlignResult unchanged = r;
-  unchanged.num_pair_registrations += candidates.size();
+  const std::size_t spent = r.num_pair_registrations + candidates.size();
   if (best.empty()) {
+    AlignResult unchanged = r;
+    unchanged.num_pair_registrations = spent;
     unchanged.warnings.push_back("fallback FPFH + RANSAC found no edge for the scans the layout misplaced");
     return unchanged;
   }
@@ -220,7 +221,7 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   std::sort(pairs2.begin(), pairs2.end());
   pairs2.erase(std::unique(pairs2.begin(), pairs2.end()), pairs2.end());
   AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options, preprocessed, false);
-  r2.num_pair_registrations = unchanged.num_pair_registrations + pairs2.size();
+  r2.num_pair_registrations = spent + pairs2.size();
   note = "scan(s)" + placed.str() + " were misplaced by " + options.layout_name +
          " or had no pose in it; placed by FPFH + RANSAC and refined";
   return r2;

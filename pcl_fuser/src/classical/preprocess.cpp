@@ -84,34 +84,37 @@ pcl::PointCloud<pcl::Normal> surface_normals(const pcl::PointCloud<pcl::PointXYZ
   normals.resize(cloud->size());
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const long n = static_cast<long>(cloud->size());
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 256)
-  for (long k = 0; k < n; ++k) {
-    pcl::Normal& out = normals[k];
-    out.normal_x = out.normal_y = out.normal_z = out.curvature = nan;
-    pcl::Indices idx;
+#pragma omp parallel num_threads(threads)
+  {
+    pcl::Indices idx;  // per thread, reused across its points
     std::vector<float> d2;
-    const pcl::PointXYZ& q = (*cloud)[k];
-    if (search.radiusSearch(q, radius, idx, d2) < 3) continue;
-    const Eigen::Vector3d o = q.getVector3fMap().cast<double>();
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    Eigen::Matrix3d sxx = Eigen::Matrix3d::Zero();
-    for (const auto i : idx) {
-      const Eigen::Vector3d d = (*cloud)[i].getVector3fMap().cast<double>() - o;
-      sum += d;
-      sxx.noalias() += d * d.transpose();
+#pragma omp for schedule(dynamic, 256)
+    for (long k = 0; k < n; ++k) {
+      pcl::Normal& out = normals[k];
+      out.normal_x = out.normal_y = out.normal_z = out.curvature = nan;
+      const pcl::PointXYZ& q = (*cloud)[k];
+      if (search.radiusSearch(q, radius, idx, d2) < 3) continue;
+      const Eigen::Vector3d o = q.getVector3fMap().cast<double>();
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d sxx = Eigen::Matrix3d::Zero();
+      for (const auto i : idx) {
+        const Eigen::Vector3d d = (*cloud)[i].getVector3fMap().cast<double>() - o;
+        sum += d;
+        sxx.noalias() += d * d.transpose();
+      }
+      const double m = double(idx.size());
+      const Eigen::Vector3d mean = sum / m;
+      const Eigen::Matrix3d cov = sxx / m - mean * mean.transpose();
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+      const Eigen::Vector3d lam = es.eigenvalues().cwiseMax(0.0);  // ascending
+      if (!(lam[2] > 0) || lam[1] < min_surface * lam[2]) continue;
+      Eigen::Vector3d nn = es.eigenvectors().col(0);
+      if (nn.dot(-o) < 0) nn = -nn;  // towards the sensor at the scan-frame origin
+      out.normal_x = float(nn.x());
+      out.normal_y = float(nn.y());
+      out.normal_z = float(nn.z());
+      out.curvature = float(lam[0] / lam.sum());
     }
-    const double m = double(idx.size());
-    const Eigen::Vector3d mean = sum / m;
-    const Eigen::Matrix3d cov = sxx / m - mean * mean.transpose();
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-    const Eigen::Vector3d lam = es.eigenvalues().cwiseMax(0.0);  // ascending
-    if (!(lam[2] > 0) || lam[1] < min_surface * lam[2]) continue;
-    Eigen::Vector3d nn = es.eigenvectors().col(0);
-    if (nn.dot(-o) < 0) nn = -nn;  // towards the sensor at the scan-frame origin
-    out.normal_x = float(nn.x());
-    out.normal_y = float(nn.y());
-    out.normal_z = float(nn.z());
-    out.curvature = float(lam[0] / lam.sum());
   }
   return normals;
 }

@@ -1,7 +1,7 @@
 #pragma once
 // Per-scan preprocessing for the classical pipeline: finite-point filter, voxel downsampling
-// (pcl::VoxelGrid), normals (pcl::NormalEstimationOMP, oriented toward the sensor origin: scans
-// are in their sensor frames), FPFH (pcl::FPFHEstimationOMP) and a global descriptor (the mean
+// (pcl::VoxelGrid), normals (as pcl::NormalEstimation, oriented toward the sensor origin: scans
+// are in their sensor frames; line-like neighbourhoods dropped), FPFH (pcl::FPFHEstimationOMP) and a global descriptor (the mean
 // FPFH histogram). Everything is computed once per scan and shared by all pairs.
 #include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/point_cloud.h>
