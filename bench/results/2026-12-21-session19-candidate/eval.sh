@@ -4,7 +4,8 @@ set -e
 cd "$(dirname "$0")/../../.."
 C=/tmp/cand_s8
 mkdir -p $C
-cp training/checkpoints/p8_prior_f16.safetensors $C/fuser_small_prior.safetensors
+# p8 left training/checkpoints/ in session 20 (replaced by p9); the history has it.
+git show 426ef97:training/checkpoints/p8_prior_f16.safetensors > $C/fuser_small_prior.safetensors
 cp training/checkpoints/s8_surrogate_f16.safetensors $C/fuser_small_surrogate.safetensors
 R=bench/results/2026-12-21-session19-candidate
 mkdir -p $R
