@@ -1,0 +1,29 @@
+#!/bin/bash
+# A candidate prior (and surrogate) against the shipped pair in models/, the way sessions decide
+# whether to ship: held-out synthetic sequences (bench/heldout.py) and the real sets (bench/run).
+#
+#   bench/candidate.sh PRIOR SURROGATE OUT [HELD_METHODS] [HELD_FILE]
+#
+# PRIOR / SURROGATE: F16 safetensors files; OUT: results folder (HELD_FILE, default held.md,
+# and pair/ with table.md). HELD_METHODS defaults to fuser,fuser+icp,fuser-df. Needs the
+# binaries in build-foundation/bin and Debian's /usr/bin/python3.
+set -e
+[ $# -ge 3 ] || { sed -n 2,9p "$0"; exit 2; }
+prior=$1 surrogate=$2 out=$3 held_methods=${4:-fuser,fuser+icp,fuser-df} held_file=${5:-held.md}
+cd "$(dirname "$0")/.."
+candidate=/tmp/candidate_$(basename "$prior" .safetensors)   # the model column of the held-out table
+mkdir -p "$candidate"
+cp "$prior" "$candidate/fuser_small_prior.safetensors"
+cp "$surrogate" "$candidate/fuser_small_surrogate.safetensors"
+mkdir -p "$out"
+date
+/usr/bin/python3 bench/heldout.py --build build-foundation/bin --work /tmp/held --models "models,$candidate" \
+  --methods "$held_methods" --seeds 900000200-900000229 --threads 2 --out "$out/$held_file"
+date
+bench/run --models "$candidate" --build build-foundation/bin --methods identity,fuser,fuser+icp,fuser-df \
+  --datasets 3dmatch_redkitchen_frag6,3dmatch_toolbox_rgbd_clip10,rgbd_every2,synth_10 --scaling none \
+  --threads 2 --out "$out/pair"
+date
+/usr/bin/python3 bench/readme_table.py "$out/pair/summary.json" > "$out/pair/table.md"
+rm -rf "$out/pair/tmp" "$out/pair/eval" "$out/pair/plots" "$candidate"
+cat "$out/$held_file" "$out/pair/table.md"
