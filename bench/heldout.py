@@ -32,6 +32,11 @@ from benchlib.scoring import run_fuser_eval  # noqa: E402
 PRIOR, SURROGATE = "fuser_small_prior.safetensors", "fuser_small_surrogate.safetensors"
 
 
+def row_key(model_label, method):
+    """The per_sequence key of the table's JSON (bench/heldout_paired.py reads the same keys)."""
+    return f"{model_label} | {method}"
+
+
 def parse_seeds(text):
     from fuser_train.evaluate import parse_seeds as parse
     try:
@@ -113,7 +118,7 @@ def main():
                         raise SystemExit(f"heldout.py: {m} on {folder} failed: {r.stderr.strip()}")
                     row = scores(run_fuser_eval(a.build, folder, pred, ev_path)["prediction"])
                     row["pairs"] = meth.parse_output(m, r.stdout).get("num_pair_registrations", 0)
-                    per_seq.setdefault(f"{models.label} | {m}", []).append(row)
+                    per_seq.setdefault(row_key(models.label, m), []).append(row)
             print(f"heldout.py: sequence {k + 1}/{len(folders)} done", file=sys.stderr)
 
     head = (f"Held-out synthetic sequences: fuser_train.synth --seed {a.seeds} --scans {a.scans} "

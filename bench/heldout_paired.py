@@ -13,6 +13,8 @@ import argparse
 import json
 import math
 
+from heldout import row_key
+
 METRICS = ("RR", "RE<3", "TE<0.05")
 
 
@@ -25,13 +27,13 @@ def main():
     args = ap.parse_args()
     rows = json.load(open(args.table))["per_sequence"]
     methods = args.methods.split(",")
-    for key in (f"{m} | {method}" for method in methods for m in (args.base, args.candidate)):
+    for key in (row_key(m, method) for method in methods for m in (args.base, args.candidate)):
         if key not in rows:
             raise SystemExit(f"heldout_paired.py: no row '{key}' in {args.table} (rows: {', '.join(rows)})")
     print(f"| method | metric | mean {args.candidate} - {args.base} | std. error | better | worse | same |")
     print("|---|---|---|---|---|---|---|")
     for method in methods:
-        base, cand = rows[f"{args.base} | {method}"], rows[f"{args.candidate} | {method}"]
+        base, cand = rows[row_key(args.base, method)], rows[row_key(args.candidate, method)]
         for metric in METRICS:
             diff = [c[metric] - b[metric] for b, c in zip(base, cand)]
             n = len(diff)
