@@ -92,3 +92,34 @@ def test_icp_gaps_leaves_every_fourth_pose_out(tmp_path, monkeypatch):
         assert cmd[cmd.index("--method") + 1] == "icp"
         init = cmd[cmd.index("--init") + 1]
         assert [line.split()[0] for line in open(init)] == kept
+
+
+def test_heldout_paired_differences_and_refusals(tmp_path):
+    """bench/heldout_paired.py: the paired mean and counts from hand-made per-sequence rows, the
+    candidate row from a second table, and refusals naming a missing row or different seeds."""
+    def table(path, seeds, rows):
+        path.write_text(json.dumps({"seeds": seeds, "scans": 8, "per_sequence": rows}))
+        return str(path)
+
+    def seq(rr):
+        return [{"RR": v, "RE<3": v, "TE<0.05": 0.0} for v in rr]
+
+    a = table(tmp_path / "a.json", [1, 2, 3], {"models | fuser": seq([10, 20, 30]), "cand | fuser": seq([20, 20, 60])})
+    b = table(tmp_path / "b.json", [1, 2, 3], {"cand | fuser": seq([0, 20, 30])})
+    c = table(tmp_path / "c.json", [4, 5, 6], {"cand | fuser": seq([0, 20, 30])})
+    script = ["/usr/bin/python3", str(ROOT / "bench" / "heldout_paired.py")]
+
+    def run(*args):
+        return subprocess.run(script + list(args) + ["--methods", "fuser"], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    r = run(a, "models", "cand")
+    assert r.returncode == 0, r.stderr
+    rr = [l for l in r.stdout.splitlines() if l.startswith("| fuser | RR |")][0].split(" | ")
+    assert rr[2:7] == ["+13.3", "8.8", "2", "0", "1 |"]  # differences 10, 0, 30
+    r = run(a, "models", "cand", "--candidate-table", b)
+    rr = [l for l in r.stdout.splitlines() if l.startswith("| fuser | RR |")][0].split(" | ")
+    assert r.returncode == 0 and rr[2:7] == ["-3.3", "3.3", "0", "1", "2 |"]
+    missing = run(a, "models", "other")
+    assert missing.returncode != 0 and "other | fuser" in missing.stderr
+    other_seeds = run(a, "models", "cand", "--candidate-table", c)
+    assert other_seeds.returncode != 0 and "seeds" in other_seeds.stderr
