@@ -112,13 +112,12 @@ def test_heldout_paired_differences_and_refusals(tmp_path):
     def run(*args):
         return subprocess.run(script + list(args) + ["--methods", "fuser"], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
-    r = run(a, "models", "cand")
-    assert r.returncode == 0, r.stderr
-    rr = [l for l in r.stdout.splitlines() if l.startswith("| fuser | RR |")][0].split(" | ")
-    assert rr[2:7] == ["+13.3", "8.8", "2", "0", "1 |"]  # differences 10, 0, 30
-    r = run(a, "models", "cand", "--candidate-table", b)
-    rr = [l for l in r.stdout.splitlines() if l.startswith("| fuser | RR |")][0].split(" | ")
-    assert r.returncode == 0 and rr[2:7] == ["-3.3", "3.3", "0", "1", "2 |"]
+
+    def rr_cells(r):  # mean, std. error, better, worse, same of the RR row
+        assert r.returncode == 0, r.stderr
+        return [l for l in r.stdout.splitlines() if l.startswith("| fuser | RR |")][0].split(" | ")[2:7]
+    assert rr_cells(run(a, "models", "cand")) == ["+13.3", "8.8", "2", "0", "1 |"]  # differences 10, 0, 30
+    assert rr_cells(run(a, "models", "cand", "--candidate-table", b)) == ["-3.3", "3.3", "0", "1", "2 |"]
     missing = run(a, "models", "other")
     assert missing.returncode != 0 and "other | fuser" in missing.stderr
     other_seeds = run(a, "models", "cand", "--candidate-table", c)
