@@ -81,6 +81,36 @@ def test_gt_poses_put_scans_on_the_same_surfaces():
     assert adj_ok > 0.4 and adj_bad < 0.5 * adj_ok, (adj_ok, adj_bad)
 
 
+def _median_cm_per_deg(settings, seeds=range(900000300, 900000308)):
+    from fuser_train.trajectory import adjacent_motion
+    m = np.concatenate([adjacent_motion(generate_sequence(s, 10, **settings).poses) for s in seeds])
+    return 100 * np.median(m[:, 0]) / np.median(m[:, 1])
+
+
+def test_scan_mode_moves_like_rgbd_scanning():
+    # Consecutive real RGB-D frames (3DMatch clip10) move ~2.7 cm per degree; the walk-through
+    # trajectory turns in place (~1); the scanning trajectory at a fixed frame rate is close to real.
+    scan = _median_cm_per_deg({"mode": "scan", "frame_gap": [0.1, 0.3]})
+    walk = _median_cm_per_deg({"mode": "video", "frame_gap": [0.1, 0.3]})
+    assert scan > 2.0 and scan > 1.5 * walk, (scan, walk)
+    seq = generate_sequence(21, 8, mode="scan", frame_gap=[0.1, 0.3], world_frame="room")
+    gaps = np.diff(seq.meta["frames_time_s"])
+    assert np.all((gaps > 0.05) & (gaps < 0.35)), gaps
+    assert np.median(seq.poses[:, 2, 2]) < 0  # it looks down at the surfaces it scans
+    depth = np.median(np.concatenate([c[:, 2] for c in seq.clouds]))
+    assert 0.8 < depth < 3.5, depth
+    meds = _gt_residual(seq, [(i, i + 1) for i in range(7)])
+    assert len(meds) >= 5
+    for med, rng_med in meds:
+        assert med < 2 * (0.0012 + 0.0019 * (rng_med - 0.4) ** 2) + 0.01, (med, rng_med)
+
+
+def test_frame_gap_validation():
+    for gap in ([0, 1], [2, 1], [0.1, 20]):
+        with pytest.raises(ValueError, match="frame_gap"):
+            generate_sequence(1, 3, mode="scan", frame_gap=gap)
+
+
 def test_overlap_mix_over_seeds():
     adjacent, far = [], []
     for seed in range(100, 110):

@@ -7,7 +7,9 @@ renders each with a noisy depth-sensor model (sensor.py). Deterministic given th
 Settings (all optional; ``None`` = randomised from the seed):
   mode            'video' (consecutive frames of one clip), 'loop' (a closed circuit walked
                   until the frames run out, so late frames revisit early views) or 'sparse'
-                  (frames spread over a long walk); random 0.5 / 0.3 / 0.2.
+                  (frames spread over a long walk); random 0.5 / 0.3 / 0.2. 'scan' (only when
+                  asked for): consecutive frames of a slow RGB-D scanning clip, the camera
+                  looking at nearby surfaces while it drifts (trajectory.scanning_trajectory).
   layout          'rect', 'L', 'two_rooms', 'three_rooms'.
   height          ceiling height in m (U(2.4, 3.2)).
   furniture_density  items per m^2 of floor (U(0.35, 0.7)).
@@ -17,6 +19,10 @@ Settings (all optional; ``None`` = randomised from the seed):
   ideal           True: exact depth, no dropouts, no flying pixels (default False).
   adjacent_overlap  (lo, hi) target view overlap of consecutive frames for video/loop
                   (default (0.35, 0.85), estimated on coarse renders).
+  frame_gap       (lo, hi) seconds between consecutive frames for video/scan, drawn per frame
+                  (default None: by adjacent_overlap). An overlap target makes every step lose
+                  the same view, which rotation does fastest; a fixed frame rate keeps the
+                  translation-to-rotation mix of the trajectory, as a real RGB-D stream does.
   max_points      random subsample cap per scan (default None = keep all).
   world_frame     'first' (world = camera frame of scan 0, default) or 'room' (z up, floor z=0).
 
@@ -34,11 +40,11 @@ import numpy as np
 from .data import Sequence, save_folder
 from .scene import generate_scene
 from .sensor import DepthSensor
-from .trajectory import DT, camera_trajectory
+from .trajectory import DT, camera_trajectory, scanning_trajectory
 
-MODES = ("video", "loop", "sparse")
+MODES = ("video", "loop", "sparse", "scan")
 SETTINGS = ("mode", "layout", "height", "furniture_density", "stride", "max_range", "noise_scale",
-            "ideal", "adjacent_overlap", "max_points", "world_frame")
+            "ideal", "adjacent_overlap", "frame_gap", "max_points", "world_frame")
 
 
 class _CoarseViews:
@@ -130,10 +136,19 @@ def _walk(rng, views, start, n, K, lo, hi, direction=1):
     return frames
 
 
-def _select_frames(rng, mode, n, views, K, lo, hi):
+def _timed_walk(rng, n, K, gap):
+    """``n`` frames ``gap`` (lo, hi) seconds apart from a start early in the clip."""
+    steps = np.maximum(1, np.round(rng.uniform(gap[0], gap[1], n - 1) / DT)).astype(int)
+    start = int(rng.integers(0, max(1, min(K // 6, K - int(steps.sum()) - 1))))
+    return np.minimum(start + np.concatenate([[0], np.cumsum(steps)]), K - 1)
+
+
+def _select_frames(rng, mode, n, views, K, lo, hi, gap=None):
+    if gap is not None and mode in ("video", "scan"):
+        return _timed_walk(rng, n, K, gap)
     if mode == "sparse":
         return np.sort(rng.choice(K, size=min(n, K), replace=False))
-    if mode == "video":
+    if mode in ("video", "scan"):
         return np.array(_walk(rng, views, int(rng.integers(0, max(1, K // 6))), n, K, lo, hi))
     # loop: walk out from the start, and back from the end of the closed circuit, which
     # returns to the start position and heading; the late frames revisit the early ones
@@ -159,13 +174,19 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     if world_frame not in ("first", "room"):
         raise ValueError(f"world_frame must be 'first' or 'room', got '{world_frame}'")
     lo, hi = settings.get("adjacent_overlap") or (0.35, 0.85)
+    gap = settings.get("frame_gap")
+    if gap is not None and not (len(gap) == 2 and 0 < gap[0] <= gap[1] <= 10):
+        raise ValueError(f"frame_gap must be (lo, hi) seconds with 0 < lo <= hi <= 10, got {gap}")
     scene = generate_scene(rng, settings.get("layout"), settings.get("height"), settings.get("furniture_density"))
     sensor = DepthSensor.random(rng, stride=settings.get("stride") or 4, max_range=settings.get("max_range"),
                                 noise_scale=settings.get("noise_scale"))
-    duration = {"video": 4.0, "loop": 2.5, "sparse": 6.0}[mode] * num_scans + 6.0
-    traj = camera_trajectory(scene, rng, duration, loop=(mode == "loop"))
+    duration = {"video": 4.0, "loop": 2.5, "sparse": 6.0, "scan": 4.0}[mode] * num_scans + 6.0
+    if mode == "scan":
+        traj = scanning_trajectory(scene, rng, duration)
+    else:
+        traj = camera_trajectory(scene, rng, duration, loop=(mode == "loop"))
     views = _CoarseViews(scene, traj, sensor, np.random.default_rng(rng.integers(1 << 62)))
-    frames = _select_frames(rng, mode, num_scans, views, len(traj), lo, hi)
+    frames = _select_frames(rng, mode, num_scans, views, len(traj), lo, hi, gap)
     poses = traj[frames]
     ideal = bool(settings.get("ideal", False))
     max_points = settings.get("max_points")
@@ -182,7 +203,7 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
                 "ceiling_height": round(scene.height, 3), "frames_time_s": [round(float(f) * DT, 2) for f in frames],
                 "sensor": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in vars(sensor).items()},
                 "ideal": ideal, "max_points": max_points, "world_frame": world_frame,
-                "adjacent_overlap": [lo, hi], "boxes": int(len(scene.box_center)),
+                "adjacent_overlap": [lo, hi], "frame_gap": None if gap is None else list(gap), "boxes": int(len(scene.box_center)),
                 "cylinders": int(len(scene.cyl))}
     return seq
 

@@ -134,9 +134,9 @@ def _bumps(rng, t, rate, amp_lo, amp_hi, dur_lo, dur_hi, step=False):
     return out
 
 
-def camera_trajectory(scene, rng, duration, loop=False):
-    """Camera poses (K, 4, 4) camera->world sampled every DT seconds, about ``duration`` s long."""
-    speed = rng.uniform(0.15, 0.45)
+def _route_positions(scene, rng, duration, speed, loop, pause_prob=0.3):
+    """Walk along a planned route at ``speed`` (m/s, varied per run) with pauses: sample
+    times (K,), route polyline samples ``sm`` with arc lengths ``ss``, and arc length per sample."""
     n_wp = max(2, int(np.ceil(duration * speed / 2.5)))
     xy, free, origin = plan_route(scene, rng, n_wp, loop)
     # arc-length resampling and smoothing (keep raw points where smoothing cuts into obstacles)
@@ -163,7 +163,7 @@ def camera_trajectory(scene, rng, duration, loop=False):
             pos = min(ss[-1], pos + v * DT)
             t += DT
             times.append(t); arc.append(pos)
-        if rng.random() < 0.3:
+        if rng.random() < pause_prob:
             for _ in range(int(rng.uniform(0.8, 3.0) / DT)):
                 t += DT
                 times.append(t); arc.append(pos)
@@ -171,6 +171,18 @@ def camera_trajectory(scene, rng, duration, loop=False):
         t += DT
         times.append(t); arc.append(pos)
     times, arc = np.array(times), _smooth(np.array(arc), 3.0)
+    return times, ss, sm, arc
+
+
+def _camera_height(scene, rng, times):
+    return np.clip(rng.uniform(1.2, 1.7) + rng.uniform(0, 0.15) * np.sin(
+        2 * np.pi * times / rng.uniform(5, 15) + rng.uniform(0, 6.3)), 1.0, min(2.0, scene.height - 0.3))
+
+
+def camera_trajectory(scene, rng, duration, loop=False):
+    """Camera poses (K, 4, 4) camera->world sampled every DT seconds, about ``duration`` s long."""
+    speed = rng.uniform(0.15, 0.45)
+    times, ss, sm, arc = _route_positions(scene, rng, duration, speed, loop)
     px = np.interp(arc, ss, sm[:, 0])
     py = np.interp(arc, ss, sm[:, 1])
     # heading of motion, held through pauses
@@ -197,9 +209,22 @@ def camera_trajectory(scene, rng, duration, loop=False):
     roll = (np.radians(rng.normal(0, 1.5)) + np.radians(rng.uniform(0, 2.5)) * np.sin(
         2 * np.pi * times / rng.uniform(4, 12) + rng.uniform(0, 6.3)) +
         _bumps(rng, times, 1 / 30, np.radians(3), np.radians(10), 1.0, 2.5))
-    z = np.clip(rng.uniform(1.2, 1.7) + rng.uniform(0, 0.15) * np.sin(
-        2 * np.pi * times / rng.uniform(5, 15) + rng.uniform(0, 6.3)), 1.0, min(2.0, scene.height - 0.3))
+    z = _camera_height(scene, rng, times)
     return poses_from_angles(np.stack([px, py, z], 1), yaw, pitch, roll)
+
+
+def _sight(scene, px, py, ang, max_dist=3.5):
+    """Free horizontal line of sight (m, in 0.1 m steps from 0.2 m, max_dist + 0.1 if nothing is
+    hit) from (px, py) along the angles ``ang``; the inputs broadcast together."""
+    steps = np.arange(0.2, max_dist + 0.01, 0.1)
+    px, py, ang = np.broadcast_arrays(np.asarray(px, float), np.asarray(py, float), np.asarray(ang, float))
+    x = px[..., None] + np.cos(ang)[..., None] * steps
+    y = py[..., None] + np.sin(ang)[..., None] * steps
+    i = np.clip(((x - scene.origin[0]) / 0.05).astype(int), 0, scene.blocked.shape[0] - 1)
+    j = np.clip(((y - scene.origin[1]) / 0.05).astype(int), 0, scene.blocked.shape[1] - 1)
+    hit = scene.blocked[i, j]
+    first = np.where(hit.any(axis=-1), hit.argmax(axis=-1), len(steps))
+    return np.concatenate([steps, [steps[-1] + 0.1]])[first]
 
 
 def _open_view_offset(scene, px, py, yaw, rng):
@@ -207,15 +232,7 @@ def _open_view_offset(scene, px, py, yaw, rng):
     within +-90 deg, prefer the one with the longest free horizontal line of sight (capped at
     3.5 m), penalising large offsets; smoothed over ~1.5 s."""
     offsets = np.radians(np.arange(-90, 91, 15))
-    steps = np.arange(0.2, 3.51, 0.1)
-    ang = yaw[:, None] + offsets[None, :]                                     # (K, O)
-    x = px[:, None, None] + np.cos(ang)[:, :, None] * steps[None, None, :]    # (K, O, S)
-    y = py[:, None, None] + np.sin(ang)[:, :, None] * steps[None, None, :]
-    i = np.clip(((x - scene.origin[0]) / 0.05).astype(int), 0, scene.blocked.shape[0] - 1)
-    j = np.clip(((y - scene.origin[1]) / 0.05).astype(int), 0, scene.blocked.shape[1] - 1)
-    hit = scene.blocked[i, j]
-    first = np.where(hit.any(axis=2), hit.argmax(axis=2), len(steps))
-    sight = np.concatenate([steps, [3.6]])[first]                             # (K, O)
+    sight = _sight(scene, px[:, None], py[:, None], yaw[:, None] + offsets[None, :])  # (K, O)
     score = sight - rng.uniform(0.4, 1.2) * np.abs(offsets)[None, :]
     best = offsets[np.argmax(score, axis=1)]
     return _smooth(best, 15.0)
@@ -233,3 +250,67 @@ def poses_from_angles(pos, yaw, pitch, roll):
     T = np.tile(np.eye(4), (K, 1, 1))
     T[:, :3, 0], T[:, :3, 1], T[:, :3, 2], T[:, :3, 3] = x, y, f, pos
     return T
+
+
+def _pick_target(scene, rng, x, y, z, yaw_now):
+    """A gaze target: the first obstacle (wall or furniture) 0.8-3 m away along a horizontal
+    bearing, preferring bearings near the current one, at a height below the camera's."""
+    bearings = np.radians(np.arange(0.0, 360.0, 10.0))
+    sight = _sight(scene, x, y, bearings)
+    hit = (sight >= 0.8) & (sight <= 3.0)
+    ok = hit if hit.any() else sight >= 0.8
+    if not ok.any():
+        ok = sight >= sight.max()
+    turn = np.abs(np.angle(np.exp(1j * (bearings - yaw_now)))) if yaw_now is not None else np.zeros_like(bearings)
+    score = np.where(ok, -turn / np.radians(rng.uniform(30, 90)) + rng.gumbel(size=len(bearings)), -np.inf)
+    b = bearings[int(np.argmax(score))]
+    dist = sight[int(np.argmax(score))] - 0.05 if hit.any() else rng.uniform(1.5, 3.0)
+    return np.array([x + dist * np.cos(b), y + dist * np.sin(b), rng.uniform(0.3, min(1.4, z - 0.1))])
+
+
+def _hand_sway(rng, times, amp_lo, amp_hi, per_lo, per_hi):
+    return rng.uniform(amp_lo, amp_hi) * np.sin(2 * np.pi * times / rng.uniform(per_lo, per_hi) + rng.uniform(0, 6.3))
+
+
+def scanning_trajectory(scene, rng, duration):
+    """Camera poses (K, 4, 4) of a slow hand-held scan, as recorded for RGB-D reconstruction: the
+    camera drifts along a short route (0.08-0.35 m/s, few pauses) while looking at surface points
+    0.8-3 m away and below it (tables, shelves, walls), switching target every 5-20 s, with hand
+    sway. Frame-to-frame motion is mostly translation plus the rotation that keeps the target in
+    view (a few cm per degree, as between consecutive real RGB-D frames), where the walk-through
+    trajectory turns and looks around (under 1 cm per degree)."""
+    speed = rng.uniform(0.08, 0.35)
+    times, ss, sm, arc = _route_positions(scene, rng, duration, speed, loop=False, pause_prob=0.1)
+    px = np.interp(arc, ss, sm[:, 0]) + _hand_sway(rng, times, 0.0, 0.02, 1.0, 4.0)
+    py = np.interp(arc, ss, sm[:, 1]) + _hand_sway(rng, times, 0.0, 0.02, 1.0, 4.0)
+    z = _camera_height(scene, rng, times) + _hand_sway(rng, times, 0.0, 0.015, 1.0, 4.0)
+    K = len(times)
+    yaw_raw, pitch_raw = np.zeros(K), np.zeros(K)
+    target, switch_at, yaw_now = None, 0.0, None
+    for k in range(K):
+        if target is not None:
+            dx, dy = target[0] - px[k], target[1] - py[k]
+            d = np.hypot(dx, dy)
+            visible = 0.8 <= d <= 4.0 and _sight(scene, px[k], py[k], np.arctan2(dy, dx)) >= min(d, 3.5) - 0.3
+        if target is None or times[k] >= switch_at or not visible:
+            target = _pick_target(scene, rng, px[k], py[k], z[k], yaw_now)
+            switch_at = times[k] + rng.uniform(5.0, 20.0)
+        g = target - np.array([px[k], py[k], z[k]])
+        yaw_raw[k] = np.arctan2(g[1], g[0])
+        pitch_raw[k] = np.arctan2(g[2], np.hypot(g[0], g[1]))
+        yaw_now = yaw_raw[k]
+    settle = rng.uniform(8.0, 15.0)  # samples: a target switch turns the camera over ~1-2 s
+    yaw = _smooth(np.unwrap(yaw_raw), settle) + np.radians(_hand_sway(rng, times, 0.1, 0.8, 2.0, 6.0))
+    pitch = np.clip(_smooth(pitch_raw, settle) + np.radians(_hand_sway(rng, times, 0.1, 0.8, 2.0, 6.0)),
+                    np.radians(-60), np.radians(15))
+    roll = np.radians(rng.normal(0, 1.5) + _hand_sway(rng, times, 0.0, 1.0, 3.0, 10.0))
+    return poses_from_angles(np.stack([px, py, z], 1), yaw, pitch, roll)
+
+
+def adjacent_motion(poses):
+    """Motion between consecutive poses (N, 4, 4): (N-1, 2) array of translation (m) and
+    rotation angle (deg) of T_k^-1 T_k+1."""
+    poses = np.asarray(poses, dtype=np.float64)
+    rel = np.linalg.inv(poses[:-1]) @ poses[1:]
+    cos = np.clip((np.trace(rel[:, :3, :3], axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    return np.stack([np.linalg.norm(rel[:, :3, 3], axis=1), np.degrees(np.arccos(cos))], 1)
