@@ -195,3 +195,21 @@ def test_cli_writes_loadable_folder(tmp_path):
     assert np.allclose(seq.poses, ref.poses, atol=1e-12)
     text = (out / "SOURCE.md").read_text()
     assert "seed 5" in text and "Sensor" in text
+
+
+def test_source_md_command_reproduces_the_folder(tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"))
+    first = tmp_path / "a"
+    res = subprocess.run([sys.executable, "-m", "fuser_train.synth", "--seed", "6", "--scans", "3", "--mode", "scan",
+                          "--frame-gap", "0.1", "0.4", "--max-points", "1500", "--out", str(first)],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    line = next(l for l in (first / "SOURCE.md").read_text().splitlines() if l.startswith("- Origin"))
+    command = line.split("`")[1].split()
+    assert command[:3] == ["PYTHONPATH=training", "/usr/bin/python3", "-m"] and "--frame-gap" in command
+    again = tmp_path / "b"
+    res = subprocess.run([sys.executable] + command[3:] + ["--out", str(again)],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert (first / "poses.txt").read_bytes() == (again / "poses.txt").read_bytes()
+    assert (first / "scan_002.ply").read_bytes() == (again / "scan_002.ply").read_bytes()
