@@ -208,7 +208,7 @@ def test_source_md_command_reproduces_the_folder(tmp_path):
     command = line.split("`")[1].split()
     assert command[:3] == ["PYTHONPATH=training", "/usr/bin/python3", "-m"] and "--frame-gap" in command
     again = tmp_path / "b"
-    res = subprocess.run([sys.executable] + command[3:] + ["--out", str(again)],
+    res = subprocess.run([sys.executable] + command[2:] + ["--out", str(again)],
                          env=env, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert (first / "poses.txt").read_bytes() == (again / "poses.txt").read_bytes()
