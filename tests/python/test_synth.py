@@ -105,6 +105,12 @@ def test_scan_mode_moves_like_rgbd_scanning():
         assert med < 2 * (0.0012 + 0.0019 * (rng_med - 0.4) ** 2) + 0.01, (med, rng_med)
 
 
+def test_long_frame_gaps_fit_in_the_clip():
+    seq = generate_sequence(4, 5, mode="scan", frame_gap=[8, 10], max_points=500)
+    gaps = np.diff(seq.meta["frames_time_s"])
+    assert np.all(gaps > 7.5), gaps  # no frame clipped to the end of a too short clip
+
+
 def test_frame_gap_validation():
     for gap in ([0, 1], [2, 1], [0.1, 20]):
         with pytest.raises(ValueError, match="frame_gap"):

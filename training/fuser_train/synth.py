@@ -181,6 +181,8 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     sensor = DepthSensor.random(rng, stride=settings.get("stride") or 4, max_range=settings.get("max_range"),
                                 noise_scale=settings.get("noise_scale"))
     duration = {"video": 4.0, "loop": 2.5, "sparse": 6.0, "scan": 4.0}[mode] * num_scans + 6.0
+    if gap is not None:  # long enough for every frame gap at its longest
+        duration = max(duration, gap[1] * (num_scans - 1) + 6.0)
     if mode == "scan":
         traj = scanning_trajectory(scene, rng, duration)
     else:
