@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <numeric>
 #include <random>
@@ -37,16 +38,19 @@ namespace {
 using CloudXYZ = pcl::PointCloud<pcl::PointXYZ>;
 using Reg = FuserRegistration<pcl::PointXYZ>;
 
+// A random tiny model in a file that is removed at exit (an atexit handler reading the path
+// would run after the static string's destructor and leave the file behind).
+struct TempModelFile {
+  std::string path = (fs::temp_directory_path() /
+                      ("pcl_fuser_determinism_" + std::to_string(::getpid()) + ".safetensors"))
+                         .string();
+  TempModelFile() { engine::write_model_file(engine::random_model(engine::ModelConfig::tiny(), 5), path); }
+  ~TempModelFile() { std::remove(path.c_str()); }
+};
+
 const std::string& tiny_model() {
-  static const std::string path = [] {
-    const std::string p = (fs::temp_directory_path() /
-                           ("pcl_fuser_determinism_" + std::to_string(::getpid()) + ".safetensors"))
-                              .string();
-    engine::write_model_file(engine::random_model(engine::ModelConfig::tiny(), 5), p);
-    std::atexit([] { std::remove(tiny_model().c_str()); });
-    return p;
-  }();
-  return path;
+  static const TempModelFile file;
+  return file.path;
 }
 
 // Three overlapping synthetic scans: one room seen from three poses.
