@@ -4,7 +4,7 @@
     /usr/bin/python3 bench/motion_stats.py --data ../shared/data/3dmatch_toolbox_rgbd_clip10 \
         --raw ../shared/data/3dmatch_toolbox_rgbd_clip10/raw \
         --synthetic 900000300-900000307 --scans 10 \
-        --synth-settings '[{"mode": "video", "adjacent_overlap": [0.8, 0.97]}, {"mode": "scan", "adjacent_overlap": [0.8, 0.98]}]'
+        --synth-settings '[{"mode": "video", "adjacent_overlap": [0.8, 0.97]}, {"mode": "scan", "frame_gap": [0.1, 0.3]}]'
 
 One markdown row per set: median translation (cm) and rotation (deg) between consecutive scans,
 and centimetres per degree (total translation over total rotation): hand-held RGB-D scanning
@@ -19,16 +19,10 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "training"))
-from fuser_train.data import read_poses_txt  # noqa: E402
+from fuser_train.data import read_matrix_txt, read_poses_txt  # noqa: E402
+from fuser_train.evaluate import parse_seeds  # noqa: E402
 from fuser_train.synth import generate_sequence  # noqa: E402
 from fuser_train.trajectory import adjacent_motion  # noqa: E402
-
-
-def _seeds(text):
-    if "-" in text:
-        a, b = (int(v) for v in text.split("-"))
-        return list(range(a, b + 1))
-    return [int(v) for v in text.split(",")]
 
 
 def _row(name, sequences, motions):
@@ -56,13 +50,13 @@ def main(argv=None):
         files = sorted(glob.glob(os.path.join(folder, "*.pose.txt")))
         if len(files) < 2:
             ap.error(f"{folder}: fewer than two *.pose.txt files")
-        poses = np.stack([np.loadtxt(f).reshape(4, 4) for f in files])
+        poses = np.stack([read_matrix_txt(f, (4, 4)) for f in files])
         print(_row(f"{os.path.basename(os.path.normpath(os.path.dirname(folder + '/')))} ({len(files)} frames)", 1,
                    [adjacent_motion(poses)]))
     if args.synthetic:
         parsed = json.loads(args.synth_settings)
         for settings in (parsed if isinstance(parsed, list) else [parsed]):
-            seeds = _seeds(args.synthetic)
+            seeds = parse_seeds(args.synthetic)
             motions = [adjacent_motion(generate_sequence(s, args.scans, **settings).poses) for s in seeds]
             print(_row(f"synthetic {json.dumps(settings) if settings else 'default'}", len(seeds), motions))
 
