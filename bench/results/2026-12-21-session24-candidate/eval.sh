@@ -1,9 +1,9 @@
 #!/bin/bash
-# s10 left training/checkpoints in session 25: git show 2b2e8ba:training/checkpoints/s10_surrogate_f16.safetensors > training/checkpoints/s10_surrogate_f16.safetensors
 # Session 24: the p12 prior (p11 continued with hand-held scanning clips in the mix: synth mode
 # "scan" with frame_gap), plain, with ICP and with the s10 surrogate (trained against p10), against
 # the shipped pair in the same run; then the scanning clips themselves (PyTorch evaluate, in domain).
 # p11 is in the history: git show ccecde2:training/checkpoints/p11_prior_f16.safetensors > training/checkpoints/p11_prior_f16.safetensors
+# s10 left training/checkpoints in session 25: git show 2b2e8ba:training/checkpoints/s10_surrogate_f16.safetensors > training/checkpoints/s10_surrogate_f16.safetensors
 set -e
 cd "$(dirname "$0")/../../.."
 out=bench/results/2026-12-21-session24-candidate
