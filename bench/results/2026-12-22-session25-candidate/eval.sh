@@ -3,6 +3,7 @@
 # mix, continued from s10), against the shipped pair in the same run; then the scanning clips
 # (PyTorch evaluate, in domain) for v1 + v2, p12 + s10 and p12 + s12.
 # s10 is in the history: git show 2b2e8ba:training/checkpoints/s10_surrogate_f16.safetensors > /tmp/s10_surrogate_f16.safetensors
+# s12 is in the history (replaced by s13 in session 26): git show d1187f1:training/checkpoints/s12_surrogate_f16.safetensors > training/checkpoints/s12_surrogate_f16.safetensors
 set -e
 cd "$(dirname "$0")/../../.."
 out=bench/results/2026-12-22-session25-candidate
