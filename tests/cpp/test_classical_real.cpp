@@ -84,7 +84,7 @@ TEST_P(ClassicalReal, BeatsIdentityWithHighRecall) {
   EXPECT_TRUE(r.poses[0].isApprox(Pose::Identity(), 1e-12));
 }
 
-TEST_P(ClassicalReal, SparseGraphNeedsAThirdOfThePairs) {
+TEST_P(ClassicalReal, SparseGraphNeedsLinearlyManyPairs) {
   const Case c = GetParam();
   classical::ClassicalOptions opt;
   opt.graph = "sparse";
@@ -93,7 +93,10 @@ TEST_P(ClassicalReal, SparseGraphNeedsAThirdOfThePairs) {
   const std::size_t n = seq.clouds.size(), full = n * (n - 1) / 2;
   std::printf("[classical-sparse] %-28s RR %.1f%%  median RE %.3f deg  TE %.4f m  #pairs %zu of %zu\n", c.name, s.rr,
               s.median_re, s.median_te, r.num_pair_registrations, full);
-  EXPECT_LE(3 * r.num_pair_registrations, full);
+  // A third of all pairs in the first pass, a second partner for scans held by one edge, the
+  // reselect ICP round is not part of register_classical: O(N), below all pairs.
+  EXPECT_LE(r.num_pair_registrations, 3 * n);
+  EXPECT_LT(r.num_pair_registrations, full);
   EXPECT_GE(s.rr, c.min_rr);
   EXPECT_LT(s.median_re, c.max_med_re);
 }
@@ -130,4 +133,24 @@ TEST(ClassicalRealReference, AnIsolatedReferenceNamesOneThatRegistersMore) {
   const AlignResult r1 = classical::register_classical(seq.clouds, opt);
   EXPECT_EQ(std::count(r1.registered.begin(), r1.registered.end(), true), 5);
   for (const auto& w : r1.warnings) EXPECT_EQ(w.find("with reference scan"), std::string::npos) << w;
+}
+
+TEST(ClassicalSparseRoom, EveryScanOfTheBundledRoomOnFourRansacSeeds) {
+  // A symmetric room: a scan turned by 180 deg overlaps one partner well. The sparse graph used to
+  // stop once its edges joined every scan, leaving scans held by one (flipped) edge, or by edges
+  // that disagreed and were all rejected: RR 53.6 / 53.6 / 53.6 / 75% on seeds 0-3. Scans with
+  // fewer than two consistent edges now get more partners.
+  const std::string dir = std::string(PCL_FUSER_SOURCE_DIR) + "/examples/data/synthetic_room";
+  const ScanSequence seq = load_scan_folder(dir);
+  const PoseList gt = load_ground_truth(dir, seq.names);
+  for (std::uint64_t seed = 0; seed < 4; ++seed) {
+    classical::ClassicalOptions opt;
+    opt.graph = "sparse";
+    opt.seed = seed;
+    opt.threads = 2;
+    const AlignResult r = classical::register_classical(seq.clouds, opt);
+    const PairStats s = pair_stats(r.poses, gt, 0.3);
+    EXPECT_EQ(s.rr, 100.0) << "seed " << seed;
+    EXPECT_LT(r.num_pair_registrations, seq.size() * (seq.size() - 1) / 2) << "seed " << seed;
+  }
 }

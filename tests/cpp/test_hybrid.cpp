@@ -205,6 +205,37 @@ TEST(LayoutRefinement, UnreliableLayoutHandsOverToClassicalSparse) {
   EXPECT_THROW(classical::refine_layout(s.seq.clouds, init, bad), InvalidInput);
 }
 
+TEST(LayoutRefinement, LayoutTiedByWrongMinimaIsCheckedAgainstClassicalSparse) {
+  // A real layout of a weaker prior, scans 2-6 17-66 deg off: ICP ties every scan, but into wrong
+  // minima (scan 1 slid 0.5 m, scans 3-4 turned 47 deg), and the synchronisation accepts edges
+  // on only 7 of the 16 pairs. Unchecked that result is returned as converged (25% RR);
+  // classical-sparse's edges overlap more and its poses are right.
+  const auto& s = sample();
+  const PoseList layout = poses_for_scans(
+      read_poses(std::string(PCL_FUSER_SOURCE_DIR) + "/tests/data/synthetic_room_p12_layout.txt"), s.seq.names);
+  classical::LayoutRefineOptions o;
+  o.threads = 2;
+  const AlignResult r = classical::refine_layout(s.seq.clouds, layout, o);
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_NE(r.warnings.front().find("checked against classical-sparse"), std::string::npos) << r.warnings.front();
+  EXPECT_NE(r.warnings.front().find("classical-sparse's poses returned"), std::string::npos) << r.warnings.front();
+  std::vector<int> all(s.seq.size());
+  for (int i = 0; i < static_cast<int>(s.seq.size()); ++i) all[i] = i;
+  expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
+
+  o.min_confirmed_fraction = 0.0;
+  const AlignResult unchecked = classical::refine_layout(s.seq.clouds, layout, o);
+  const PoseList g = se3::gauge_fix(s.gt, 0), p = se3::gauge_fix(unchecked.poses, 0);
+  double worst = 0.0;
+  for (std::size_t i = 0; i < g.size(); ++i)
+    worst = std::max(worst, se3::translation_error(p[i].block<3, 1>(0, 3), g[i].block<3, 1>(0, 3)));
+  EXPECT_GT(worst, 0.3) << "the layout no longer misleads ICP; the test would show nothing";
+  EXPECT_LT(unchecked.num_pair_registrations, r.num_pair_registrations);
+
+  o.min_confirmed_fraction = -0.1;
+  EXPECT_THROW(classical::refine_layout(s.seq.clouds, layout, o), InvalidInput);
+}
+
 TEST(LayoutRefinement, RecoversRealRgbdFramesFromFuserLikeErrors) {
   const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/3dmatch_toolbox_rgbd_clip10";
   if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;

@@ -72,6 +72,9 @@ void set_edge_weights(std::vector<RelativePose>& rel, const std::vector<std::siz
 /// median, is the reference because wrong edges can be a third or more of a graph.
 constexpr double kMaxResidualRatio = 3.0;
 
+/// Rounds of support pairs for the sparse graph's weakly held scans (see register_classical).
+constexpr int kSupportRounds = 3;
+
 /// Marks usable edges with an outlying residual unusable. Needs 4 edges to judge.
 void drop_residual_outliers(const std::vector<PairResult>& pairs, std::vector<bool>& usable) {
   std::vector<double> r;
@@ -306,24 +309,49 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   go.threads = opt.threads;
   go.seed = opt.seed;
   go.progress = opt.progress;
-  const PoseGraph graph = build_pose_graph(feats, po, go);
+  PoseGraph graph = build_pose_graph(feats, po, go);
 
+  std::vector<bool> usable;
+  std::vector<RelativePose> rel;
+  std::vector<std::size_t> rel_pair;
+  SyncResult sync;
+  auto synchronise_graph = [&]() {
+    usable = graph.usable;
+    drop_residual_outliers(graph.pairs, usable);
+    rel.clear();
+    rel_pair.clear();
+    for (std::size_t k = 0; k < graph.pairs.size(); ++k) {
+      if (!usable[k]) continue;
+      const auto& p = graph.pairs[k];
+      rel.push_back({p.i, p.j, p.T_ij, 0.0});
+      rel_pair.push_back(k);
+    }
+    set_edge_weights(rel, rel_pair, graph.pairs);
+    sync = synchronize(n, rel, sync_options(opt.reference, opt.robust_loss, voxel));
+  };
+  if (opt.progress) opt.progress("synchronize", 0.0);
+  synchronise_graph();
+  // The sparse graph stops once its edges join every scan, but a scan held by a single edge has
+  // nothing to check it against: in a symmetric room one partner can verify a scan turned by
+  // 180 deg (the bundled room: scan 3 placed by one flipped edge, its true partners untried).
+  // Such scans, and the ones the synchronisation left unregistered, get their next most similar
+  // partner, and the synchronisation runs again (two disagreeing edges: a third decides).
+  if (opt.graph == "sparse" && n >= 3)
+    for (int round = 0; round < kSupportRounds; ++round) {
+      std::vector<int> degree(n, 0), lonely;
+      for (std::size_t e = 0; e < rel.size(); ++e)
+        if (sync.edge_accepted[e]) {
+          ++degree[rel[e].i];
+          ++degree[rel[e].j];
+        }
+      for (int v = 0; v < n; ++v)
+        if (degree[v] < 2) lonely.push_back(v);
+      if (lonely.empty() || add_support_pairs(graph, feats, lonely, po, go) == 0) break;
+      synchronise_graph();
+    }
   AlignResult out;
   out.warnings = graph.warnings;
   out.num_pair_registrations = graph.num_pair_registrations;
-  std::vector<bool> usable = graph.usable;
-  drop_residual_outliers(graph.pairs, usable);
-  std::vector<RelativePose> rel;
-  std::vector<std::size_t> rel_pair;
-  for (std::size_t k = 0; k < graph.pairs.size(); ++k) {
-    if (!usable[k]) continue;
-    const auto& p = graph.pairs[k];
-    rel.push_back({p.i, p.j, p.T_ij, 0.0});
-    rel_pair.push_back(k);
-  }
-  set_edge_weights(rel, rel_pair, graph.pairs);
-  if (opt.progress) opt.progress("synchronize", 0.0);
-  const SyncResult sync = synchronize(n, rel, sync_options(opt.reference, opt.robust_loss, voxel));
   out.poses = sync.poses;
   out.registered = sync.registered;
   for (const auto& w : sync.warnings) out.warnings.push_back(w);

@@ -51,11 +51,9 @@ std::vector<int> accepted_components(const AlignResult& r, int n) {
   return connected_components(n, accepted);
 }
 
-/// The layout placed most scans where no ICP edge holds: registering the rest against it would
-/// trust it where it is wrong, so the classical sparse graph (FPFH descriptors pick the pairs)
-/// registers every scan, without the first-pass pair cap: a fallback buys redundancy, not speed.
-AlignResult register_sparse_instead(const std::vector<Cloud>& scans, const AlignResult& layout_pass, int tied,
-                                    const LayoutRefineOptions& options) {
+/// The classical sparse graph (FPFH descriptors pick the pairs) on every scan, without the
+/// first-pass pair cap: after a layout failed, a fallback buys redundancy, not speed.
+AlignResult register_sparse(const std::vector<Cloud>& scans, const LayoutRefineOptions& options) {
   ClassicalOptions co;
   co.graph = "sparse";
   co.sparse_pair_cap = false;
@@ -64,13 +62,29 @@ AlignResult register_sparse_instead(const std::vector<Cloud>& scans, const Align
   co.reference = options.reference;
   co.seed = options.seed;
   co.progress = options.progress;
-  AlignResult r = register_classical(scans, co);
+  return register_classical(scans, co);
+}
+
+/// The layout placed most scans where no ICP edge holds: registering the rest against it would
+/// trust it where it is wrong, so classical-sparse registers every scan instead.
+AlignResult register_sparse_instead(const std::vector<Cloud>& scans, const AlignResult& layout_pass, int tied,
+                                    const LayoutRefineOptions& options) {
+  AlignResult r = register_sparse(scans, options);
   r.num_pair_registrations += layout_pass.num_pair_registrations;
   r.warnings.insert(r.warnings.begin(), "ICP from " + options.layout_name + " tied only " + std::to_string(tied) + " of " +
                                             std::to_string(scans.size()) +
                                             " scans to the reference: judged unreliable, "
                                             "registered with classical-sparse instead");
   return r;
+}
+
+/// How much a result's consistent edges overlap: the sum of the scores of its accepted edges.
+/// Scans left unregistered or tied by wrong minima contribute little.
+double consistent_overlap(const AlignResult& r) {
+  double s = 0.0;
+  for (const auto& e : r.edges)
+    if (e.accepted) s += e.score;
+  return s;
 }
 
 PairSelectionOptions pair_options(const LayoutRefineOptions& options) {
@@ -231,10 +245,13 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
 /// if the layout was judged unreliable.
 AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                                const LayoutRefineOptions& options,
-                               const std::shared_ptr<PreprocessedScans>& preprocessed) {
+                               const std::shared_ptr<PreprocessedScans>& preprocessed, std::string& doubt) {
   if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
     throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
                        std::to_string(options.min_tied_fraction));
+  if (!(options.min_confirmed_fraction >= 0.0 && options.min_confirmed_fraction <= 1.0))
+    throw InvalidInput("min_confirmed_fraction must be in [0, 1] (0 = never check against classical-sparse), got " +
+                       std::to_string(options.min_confirmed_fraction));
   if (options.progress) options.progress("select pairs", 0.0);
   const PairSelectionOptions po = pair_options(options);
   const auto overlap = layout_overlap(scans, layout, po);
@@ -244,6 +261,10 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   const int n = static_cast<int>(scans.size());
   const int tied = tied_to_reference(r, n, options.reference);
   if (tied < options.min_tied_fraction * n) return register_sparse_instead(scans, r, tied, options);
+  const auto confirmed = std::count_if(r.edges.begin(), r.edges.end(), [](const PairEdge& e) { return e.accepted; });
+  if (!pairs.empty() && double(confirmed) < options.min_confirmed_fraction * double(pairs.size()))
+    doubt = "ICP from " + options.layout_name + " gave consistent edges on only " + std::to_string(confirmed) +
+            " of the " + std::to_string(pairs.size()) + " pairs it picked";
   if (options.fallback_candidates <= 0 || tied == n) return r;
   // Twice at most: the second time for components left where they were the first time.
   std::vector<std::string> placed_notes;
@@ -292,8 +313,25 @@ AlignResult reselect_and_refine(const std::vector<Cloud>& scans, const AlignResu
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options) {
   const auto preprocessed = std::make_shared<PreprocessedScans>();  // both rounds, same voxel
-  AlignResult r = refine_from_layout(scans, layout, options, preprocessed);
-  return options.reselect_round ? reselect_and_refine(scans, r, options, preprocessed) : r;
+  std::string doubt;
+  AlignResult r = refine_from_layout(scans, layout, options, preprocessed, doubt);
+  if (options.reselect_round) r = reselect_and_refine(scans, r, options, preprocessed);
+  if (doubt.empty()) return r;
+  // Mostly wrong minima with the layout's scans still tied (a prior that turned part of a room):
+  // classical-sparse registers the scans too and the result with more consistent overlap wins.
+  // Wrong minima overlap less than right ones, and unregistered scans add nothing: on ten
+  // doubtful held-out and sample runs this picked the better result 7 times, the worse once.
+  AlignResult alt = register_sparse(scans, options);
+  if (options.reselect_round) alt = reselect_and_refine(scans, alt, options, preprocessed);
+  const double own = consistent_overlap(r), other = consistent_overlap(alt);
+  std::ostringstream note;
+  note.precision(3);
+  note << doubt << "; checked against classical-sparse (accepted-edge overlap " << own << " vs " << other << "): ";
+  AlignResult& kept = other > own ? alt : r;
+  note << (&kept == &alt ? "classical-sparse's poses returned" : "kept");
+  kept.num_pair_registrations = r.num_pair_registrations + alt.num_pair_registrations;
+  kept.warnings.insert(kept.warnings.begin(), note.str());
+  return kept;
 }
 
 }  // namespace pcl_fuser::classical

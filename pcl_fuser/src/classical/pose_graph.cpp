@@ -116,6 +116,14 @@ std::vector<PairResult> register_pairs(const std::vector<ScanFeatures>& scans,
   return out;
 }
 
+namespace {
+
+double usable_score(const GraphOptions& opt) {
+  return opt.graph == "pruned" ? std::max(opt.min_score, opt.prune_score) : opt.min_score;
+}
+
+}  // namespace
+
 PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const PairwiseOptions& pairwise,
                            const GraphOptions& opt) {
   const int n = static_cast<int>(scans.size());
@@ -127,7 +135,7 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
     throw InvalidInput("sequence_edges must be -1 (automatic), 0 (off) or 1 (on), got " +
                        std::to_string(opt.sequence_edges));
   PoseGraph g;
-  const double keep = opt.graph == "pruned" ? std::max(opt.min_score, opt.prune_score) : opt.min_score;
+  const double keep = usable_score(opt);
   auto usable = [&](const PairResult& p) { return p.valid && p.score >= keep; };
   if (opt.graph != "sparse") {
     g.pairs = register_pairs(scans, all_pairs(n), pairwise, opt.threads, opt.seed, opt.progress);
@@ -198,6 +206,41 @@ PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const Pairwis
   for (std::size_t k = 0; k < g.pairs.size(); ++k) good += (g.usable[k] = usable(g.pairs[k]));
   if (good == 0) g.warnings.push_back("no pair could be registered with score >= " + std::to_string(keep));
   return g;
+}
+
+std::size_t add_support_pairs(PoseGraph& g, const std::vector<ScanFeatures>& scans,
+                              const std::vector<int>& scans_to_support, const PairwiseOptions& pairwise,
+                              const GraphOptions& opt) {
+  const int n = static_cast<int>(scans.size());
+  std::set<std::pair<int, int>> tried;
+  for (const auto& p : g.pairs) tried.insert({std::min(p.i, p.j), std::max(p.i, p.j)});
+  std::set<std::pair<int, int>> chosen;
+  for (int v : scans_to_support) {
+    if (v < 0 || v >= n) throw InvalidInput("add_support_pairs: scan " + std::to_string(v) + " out of range");
+    int best = -1;
+    double best_d = 0.0;
+    for (int u = 0; u < n; ++u) {
+      const std::pair<int, int> uv{std::min(u, v), std::max(u, v)};
+      if (u == v || tried.count(uv) || chosen.count(uv)) continue;
+      const double d = descriptor_distance(scans[v].descriptor, scans[u].descriptor);
+      if (best < 0 || d < best_d) {
+        best = u;
+        best_d = d;
+      }
+    }
+    if (best >= 0) chosen.insert({std::min(best, v), std::max(best, v)});
+  }
+  if (chosen.empty()) return 0;
+  const std::vector<std::pair<int, int>> pairs(chosen.begin(), chosen.end());
+  auto res = register_pairs(scans, pairs, pairwise, opt.threads, opt.seed, opt.progress);
+  if (opt.free_space.max_violation < 1.0) reject_free_space_violations(res, opt.free_space);
+  const double keep = usable_score(opt);
+  for (auto& r : res) {
+    g.usable.push_back(r.valid && r.score >= keep);
+    g.pairs.push_back(std::move(r));
+  }
+  g.num_pair_registrations = g.pairs.size();
+  return pairs.size();
 }
 
 }  // namespace pcl_fuser::classical

@@ -35,6 +35,13 @@ struct LayoutRefineOptions {
   /// layout is judged unreliable (a weak prior, or scans unlike its training data) and the scans
   /// are registered by the classical sparse pipeline instead (reported in warnings); 0 = never.
   double min_tied_fraction = 0.5;
+  /// If the synchronisation accepts ICP edges on fewer than this fraction of the pairs the layout
+  /// picked, the result is doubtful (the layout tied the scans, but mostly into wrong minima):
+  /// classical-sparse registers the scans as well and the result whose accepted edges overlap
+  /// more (sum of their scores) is returned, reported in warnings; 0 = never. Below 0.6 on 12 of
+  /// 60 held-out runs (priors v1 and p12 on 30 synthetic sequences), 11 of them failures (RR
+  /// 4-57%); on the bundled room with prior p12, 7 of 16 (RR 25% unchecked).
+  double min_confirmed_fraction = 0.6;
   /// Pick the pairs again from the refined poses and run ICP once more on them (from 3 voxels,
   /// no RANSAC): ICP from the layout can settle a few centimetres off where the layout was a few
   /// degrees off. Costs ~2x the ICP pairs; false = one round.
@@ -47,7 +54,8 @@ struct LayoutRefineOptions {
 
 /// Refines `layout` (scan -> world, any gauge). Scans whose candidate edges all fail go through the
 /// fallback; if that fails too they keep their layout pose (reported in warnings). A layout that
-/// ICP cannot tie together at all (see min_tied_fraction) hands over to classical-sparse.
+/// ICP cannot tie together at all (see min_tied_fraction) hands over to classical-sparse; one it
+/// ties mostly by inconsistent edges is checked against classical-sparse (min_confirmed_fraction).
 /// result.num_pair_registrations = ICP pairs of both rounds + fallback RANSAC pairs (+ the sparse
 /// graph's pairs).
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,

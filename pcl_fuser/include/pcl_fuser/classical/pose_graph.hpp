@@ -74,4 +74,11 @@ std::vector<PairResult> register_pairs(const std::vector<ScanFeatures>& scans,
 PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const PairwiseOptions& pairwise,
                            const GraphOptions& opt);
 
+/// For every scan in `scans_to_support`, registers its most similar partner (descriptor distance)
+/// among the pairs `g` has not tried yet and appends the result to `g` (usable as in
+/// build_pose_graph). Returns how many pairs were added (0: every such scan has tried them all).
+std::size_t add_support_pairs(PoseGraph& g, const std::vector<ScanFeatures>& scans,
+                              const std::vector<int>& scans_to_support, const PairwiseOptions& pairwise,
+                              const GraphOptions& opt);
+
 }  // namespace pcl_fuser::classical
