@@ -1,16 +1,12 @@
 // Synchronisation unit tests: spectral init, robust IRLS vs plain least squares, components.
 #include <gtest/gtest.h>
 
-#include <fstream>
 #include <numeric>
 #include <random>
-#include <sstream>
 
 #include "classical_test_util.hpp"
 #include "pcl_fuser/classical/synchronization.hpp"
 #include "pcl_fuser/core/error.hpp"
-#include "pcl_fuser/core/scan_io.hpp"
-#include "pcl_fuser/core/se3.hpp"
 
 using namespace pcl_fuser;
 using namespace pcl_fuser::classical;
@@ -156,43 +152,4 @@ TEST(ClassicalSync, ReferenceGaugeAndBadInput) {
   bad[0].j = 9;
   EXPECT_THROW(synchronize(5, bad, SyncOptions{}), InvalidInput);
   EXPECT_THROW(parse_robust_loss("tukey"), InvalidInput);
-}
-
-TEST(ClassicalSync, RotationOutliersDoNotDragTheTranslationsOfTheirScansOnTheBundledRoom) {
-  // Real edges (tests/data): scans 3 and 4 hang on the rest by one right edge (2-4) and two wrong
-  // ones (1-3, 1-4: turned, metres away). The rotations single out the wrong edges, but a
-  // translation solve that still held them put both scans between right and wrong, every edge of
-  // theirs then failed the translation test and both were left unregistered.
-  const std::string src = PCL_FUSER_SOURCE_DIR;
-  std::ifstream in(src + "/tests/data/synthetic_room_sparse_sync_edges.txt");
-  ASSERT_TRUE(in) << "missing edge fixture";
-  std::vector<RelativePose> E;
-  for (std::string line; std::getline(in, line);) {
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream ls(line);
-    RelativePose e;
-    ls >> e.i >> e.j >> e.weight;
-    for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 4; ++b) ls >> e.T_ij(a, b);
-    ASSERT_TRUE(ls) << line;
-    E.push_back(e);
-  }
-  ASSERT_EQ(E.size(), 12u);
-  const double voxel = 0.037;  // the pipeline's settings (classical_pipeline.cpp, sync_options)
-  SyncOptions so;
-  so.loss = RobustLoss::Cauchy;
-  so.rotation_scale_deg = 2.0;
-  so.translation_scale = voxel;
-  so.reject_rotation_deg = 8.0;
-  so.reject_translation = 5.0 * voxel;
-  const SyncResult r = synchronize(8, E, so);
-  const std::string dir = src + "/examples/data/synthetic_room";
-  const PoseList gt = se3::gauge_fix(load_ground_truth(dir), 0);
-  for (int k = 0; k < 8; ++k) {
-    ASSERT_TRUE(r.registered[k]) << "scan " << k;
-    EXPECT_LT(se3::rotation_error_deg(r.poses[k].topLeftCorner<3, 3>(), gt[k].topLeftCorner<3, 3>()), 5.0) << k;
-    EXPECT_LT((r.poses[k].topRightCorner<3, 1>() - gt[k].topRightCorner<3, 1>()).norm(), 0.2) << k;
-  }
-  for (std::size_t e = 0; e < E.size(); ++e)
-    if ((E[e].i == 1 && E[e].j == 3) || (E[e].i == 1 && E[e].j == 4)) EXPECT_FALSE(r.edge_accepted[e]) << E[e].i << "-" << E[e].j;
 }

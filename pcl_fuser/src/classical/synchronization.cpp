@@ -293,27 +293,9 @@ SyncResult synchronize(int n, const std::vector<RelativePose>& edges, const Sync
   std::vector<bool> accepted = effective_mask(n, edges, {});
   std::vector<Eigen::Matrix3d> R;
   std::vector<Eigen::Vector3d> t;
-  // Rotation outliers leave before the translations are solved: a wrong edge (a room turned by
-  // 90 deg) also moves its scan metres away, and a robust translation solve started from the
-  // least-squares compromise keeps that scan between its right and wrong edges, where both fail
-  // the translation test and the scan is dropped (the bundled room, classical-sparse; on 30
-  // held-out synthetic sequences classical-sparse RR 59.9 -> 61.8%).
   auto solve = [&]() {
-    for (int round = 0; round < 4; ++round) {
-      R = spectral_rotations(n, edges, opt.reference, accepted);
-      R = irls_rotations(n, edges, R, opt, accepted);
-      if (!opt.reject_outliers) break;
-      bool changed = false;
-      for (std::size_t e = 0; e < edges.size(); ++e) {
-        if (!accepted[e] || !R[edges[e].i].allFinite() || !R[edges[e].j].allFinite()) continue;
-        const Eigen::Matrix3d E = R[edges[e].j].transpose() * R[edges[e].i] * edges[e].T_ij.topLeftCorner<3, 3>();
-        if (se3::rotation_error_deg(Eigen::Matrix3d::Identity(), E) > opt.reject_rotation_deg) {
-          accepted[e] = false;
-          changed = true;
-        }
-      }
-      if (!changed) break;
-    }
+    R = spectral_rotations(n, edges, opt.reference, accepted);
+    R = irls_rotations(n, edges, R, opt, accepted);
     t = solve_translations(n, edges, R, opt, accepted);
   };
   auto poses_now = [&]() {
