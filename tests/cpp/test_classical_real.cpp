@@ -93,8 +93,8 @@ TEST_P(ClassicalReal, SparseGraphNeedsLinearlyManyPairs) {
   const std::size_t n = seq.clouds.size(), full = n * (n - 1) / 2;
   std::printf("[classical-sparse] %-28s RR %.1f%%  median RE %.3f deg  TE %.4f m  #pairs %zu of %zu\n", c.name, s.rr,
               s.median_re, s.median_te, r.num_pair_registrations, full);
-  // A third of all pairs in the first pass, a second partner for scans held by one edge, the
-  // reselect ICP round is not part of register_classical: O(N), below all pairs.
+  // A third of all pairs in the first pass, then bridges and a second partner for every scan
+  // held by one consistent edge: O(N), and below all pairs.
   EXPECT_LE(r.num_pair_registrations, 3 * n);
   EXPECT_LT(r.num_pair_registrations, full);
   EXPECT_GE(s.rr, c.min_rr);
