@@ -36,6 +36,11 @@ const Sample& sample() {
   return s;
 }
 
+/// A layout saved under tests/data, in the sample's scan order.
+PoseList saved_layout(const std::string& file) {
+  return poses_for_scans(read_poses(std::string(PCL_FUSER_SOURCE_DIR) + "/tests/data/" + file), sample().seq.names);
+}
+
 /// FUSER-like error: each scan's pose moved by a random rotation up to max_deg about its own
 /// sensor origin and a translation up to max_m.
 PoseList perturb(const PoseList& gt, double max_deg, double max_m, unsigned seed) {
@@ -118,8 +123,7 @@ TEST(LayoutRefinement, RealFuserLayoutRefinesWithinACentimetreInOneRoundAndInTwo
   // keep it there. The pairs of scans 2-4 observe one translation weakly: a degeneracy test that
   // frees it lets them slide 25-40 cm (pairwise.cpp).
   const auto& s = sample();
-  const PoseList layout = poses_for_scans(
-      read_poses(std::string(PCL_FUSER_SOURCE_DIR) + "/tests/data/synthetic_room_fuser_layout.txt"), s.seq.names);
+  const PoseList layout = saved_layout("synthetic_room_fuser_layout.txt");
   classical::LayoutRefineOptions o;
   o.threads = 2;
   o.reselect_round = false;
@@ -206,13 +210,12 @@ TEST(LayoutRefinement, UnreliableLayoutHandsOverToClassicalSparse) {
 }
 
 TEST(LayoutRefinement, LayoutTiedByWrongMinimaIsCheckedAgainstClassicalSparse) {
-  // A real layout of a weaker prior, scans 2-6 17-66 deg off: ICP ties every scan, but into wrong
+  // Prior v2's (p12's) layout of this room, scans 2-6 17-66 deg off: ICP ties every scan, but into wrong
   // minima (scan 1 slid 0.5 m, scans 3-4 turned 47 deg), and the synchronisation accepts edges
   // on only 7 of the 16 pairs. Unchecked that result is returned as converged (25% RR);
   // classical-sparse's edges overlap more and its poses are right.
   const auto& s = sample();
-  const PoseList layout = poses_for_scans(
-      read_poses(std::string(PCL_FUSER_SOURCE_DIR) + "/tests/data/synthetic_room_p12_layout.txt"), s.seq.names);
+  const PoseList layout = saved_layout("synthetic_room_p12_layout.txt");
   classical::LayoutRefineOptions o;
   o.threads = 2;
   const AlignResult r = classical::refine_layout(s.seq.clouds, layout, o);
