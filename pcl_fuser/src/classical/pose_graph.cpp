@@ -19,6 +19,11 @@ int find_root(std::vector<int>& p, int x) {
   return x;
 }
 
+/// Pairs scoring below this never enter the synchronisation.
+double usable_score(const GraphOptions& opt) {
+  return opt.graph == "pruned" ? std::max(opt.min_score, opt.prune_score) : opt.min_score;
+}
+
 }  // namespace
 
 std::size_t sparse_first_pass_pairs(int n) {
@@ -115,14 +120,6 @@ std::vector<PairResult> register_pairs(const std::vector<ScanFeatures>& scans,
   if (!error.empty()) throw InvalidInput(error);
   return out;
 }
-
-namespace {
-
-double usable_score(const GraphOptions& opt) {
-  return opt.graph == "pruned" ? std::max(opt.min_score, opt.prune_score) : opt.min_score;
-}
-
-}  // namespace
 
 PoseGraph build_pose_graph(const std::vector<ScanFeatures>& scans, const PairwiseOptions& pairwise,
                            const GraphOptions& opt) {
