@@ -2,11 +2,11 @@
 # Session 29: prior p13 (p12 continued: seed 19, lr 1.5e-4, translation weight 0.5 instead of 0.3,
 # a larger share of hand-held scanning clips in the mix) with the shipped surrogate s16 (trained
 # against p12), plain, with ICP and with FUSER-DF, against the shipped pair in the same run; then the
-# scanning clips (PyTorch evaluate, in domain). P13 = the F16 export of training/runs/p13
+# scanning clips (PyTorch evaluate, in domain). P13 = training/checkpoints/p13_prior_f16.safetensors, the F16 export of training/runs/p13
 # (fuser_train.export --ckpt training/runs/p13/ckpt.pt --out P13 --role prior --f16). ~8 min on 2 cores.
 set -e
 cd "$(dirname "$0")/../../.."
-P13=${P13:-/tmp/p13_prior_f16.safetensors}
+P13=${P13:-training/checkpoints/p13_prior_f16.safetensors}
 out=bench/results/2026-12-22-session29-p13
 CANDIDATE_DATASETS=3dmatch_redkitchen_frag6,3dmatch_toolbox_rgbd_clip10,rgbd_every2,rgbd_every7 \
   bench/candidate.sh "$P13" models/fuser_small_surrogate.safetensors $out fuser,fuser+icp,fuser-df held_p13.md
