@@ -239,6 +239,38 @@ TEST(LayoutRefinement, LayoutTiedByWrongMinimaIsCheckedAgainstClassicalSparse) {
   EXPECT_THROW(classical::refine_layout(s.seq.clouds, layout, o), InvalidInput);
 }
 
+TEST(LayoutRefinement, FallbackPlacementNoEdgeConfirmsIsCheckedAgainstClassicalSparse) {
+  // Scan 4 off by prior p13's error on this room (67 deg, 0.5 m), the rest near the truth: ICP
+  // ties all but scan 4, whose FPFH + RANSAC edges against the tied scans turn it 90-120 deg and
+  // agree on nothing. Taken unchecked, such a guess was returned as converged; now classical-sparse
+  // registers the scans too and the result whose accepted edges overlap more is kept. (This room
+  // is nearly symmetric: scan 4 turned 121 deg overlaps its partners as well as at the truth, so
+  // here the check keeps the guess; with p13's own layout it returned classical-sparse's poses.)
+  const auto& s = sample();
+  PoseList layout = perturb(s.gt, 3.0, 0.05, 7);
+  Vector6d p13_error;
+  p13_error << -0.098, 1.057, 0.483, 0.414, 0.080, -0.335;
+  layout[4] = layout[4] * se3::exp(p13_error);
+  classical::LayoutRefineOptions o;
+  o.threads = 2;
+  const AlignResult r = classical::refine_layout(s.seq.clouds, layout, o);
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_NE(r.warnings.front().find("the fallback placed scans by RANSAC edges no other edge agreed with; checked "
+                                    "against classical-sparse"),
+            std::string::npos)
+      << r.warnings.front();
+  std::vector<int> rest = {0, 1, 2, 3, 5, 6, 7};
+  expect_close_to_gt(r.poses, s.gt, rest, 1.5, 0.05);
+
+  o.min_confirmed_fraction = 0.0;  // no check: the guess is returned as it is
+  const AlignResult unchecked = classical::refine_layout(s.seq.clouds, layout, o);
+  for (const auto& w : unchecked.warnings) EXPECT_EQ(w.find("classical-sparse"), std::string::npos) << w;
+  EXPECT_LT(unchecked.num_pair_registrations, r.num_pair_registrations);
+  const PoseList g = se3::gauge_fix(s.gt, 0), p = se3::gauge_fix(unchecked.poses, 0);
+  EXPECT_GT(se3::rotation_error_deg(p[4].block<3, 3>(0, 0), g[4].block<3, 3>(0, 0)), 15.0)
+      << "RANSAC now places scan 4 right; the test would show nothing";
+}
+
 TEST(LayoutRefinement, RecoversRealRgbdFramesFromFuserLikeErrors) {
   const std::string dir = std::string(PCL_FUSER_SHARED_DATA) + "/3dmatch_toolbox_rgbd_clip10";
   if (!std::filesystem::exists(dir + "/poses.txt")) GTEST_SKIP() << "no data at " << dir;

@@ -112,11 +112,12 @@ int tied_to_reference(const AlignResult& r, int n, int reference) {
 /// edges, 66 to 145 deg off and none agreeing, and the best-scoring one placed it 94 deg off,
 /// where ICP then tied it to four scans at overlap ~0.5. If some component has a trusted
 /// placement, only those move (the others are tried again once these are placed: their layout
-/// may be right, and their partners wrong); if none has, each takes its best-scoring edge. An
-/// unplaced scan (no layout pose) is a component of its own and always takes its best edge.
+/// may be right, and their partners wrong); if none has, each takes its best-scoring edge and
+/// `guessed` is set. An unplaced scan (no layout pose) is a component of its own and always takes
+/// its best edge.
 std::map<int, const PairResult*> fallback_placements(const std::vector<PairResult>& results, const PoseList& poses,
                                                      const std::vector<int>& label, double min_score,
-                                                     double max_shift, double max_turn_deg) {
+                                                     double max_shift, double max_turn_deg, bool& guessed) {
   struct Vote {  // the motion G an edge applies to its component (an unplaced scan: its pose)
     const PairResult* p;
     int comp;
@@ -159,7 +160,11 @@ std::map<int, const PairResult*> fallback_placements(const std::vector<PairResul
   bool any_trusted = false;
   for (const auto& [comp, k] : best_trusted) any_trusted = any_trusted || k.second->placed;
   std::map<int, const PairResult*> out;
-  for (const auto& [comp, k] : any_trusted ? best_trusted : best_any) out[comp] = k.second->p;
+  guessed = false;
+  for (const auto& [comp, k] : any_trusted ? best_trusted : best_any) {
+    out[comp] = k.second->p;
+    guessed = guessed || (!any_trusted && k.second->placed);  // moved by an edge nothing confirms
+  }
   return out;
 }
 
@@ -167,12 +172,14 @@ std::map<int, const PairResult*> fallback_placements(const std::vector<PairResul
 /// place, or had no pose for them (invalid: method icp with unknown initial poses). Registers each
 /// against its most likely partners among the tied scans with FPFH + RANSAC (no prior), moves
 /// components by fallback_placements and refines again; `note` names the scans moved (empty:
-/// none, and `r` is returned with the RANSAC pairs counted). The likely partners of a placed
+/// none, and `r` is returned with the RANSAC pairs counted); `guessed`: some component was moved by
+/// an edge that no other edge agreed with (see fallback_placements). The likely partners of a placed
 /// scan overlap it most in `overlap` (at r's poses); those of an unplaced one are its neighbours
 /// in scan order (sequences overlap their neighbours).
 AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResult& r,
                                const std::vector<std::vector<double>>& overlap, const LayoutRefineOptions& options,
-                               const std::shared_ptr<PreprocessedScans>& preprocessed, std::string& note) {
+                               const std::shared_ptr<PreprocessedScans>& preprocessed, std::string& note,
+                               bool& guessed) {
   const int n = static_cast<int>(scans.size());
   const std::vector<int> label = accepted_components(r, n);
   std::vector<bool> ok(n);
@@ -205,7 +212,8 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   const auto results = register_pairs(feats, candidates, pw, options.threads, options.seed, options.progress);
 
   const std::map<int, const PairResult*> best = fallback_placements(
-      results, r.poses, label, options.fallback_min_score, 10.0 * pre.voxel, RefineOptions().max_rotation_change_deg);
+      results, r.poses, label, options.fallback_min_score, 10.0 * pre.voxel, RefineOptions().max_rotation_change_deg,
+      guessed);
   const std::size_t spent = r.num_pair_registrations + candidates.size();
   if (best.empty()) {
     AlignResult unchanged = r;
@@ -268,14 +276,22 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   if (options.fallback_candidates <= 0 || tied == n) return r;
   // Twice at most: the second time for components left where they were the first time.
   std::vector<std::string> placed_notes;
+  bool guessed_any = false;
   for (int round = 0; round < 2; ++round) {
     std::string note;
+    bool guessed = false;
     r = place_untied_scans(scans, r, round == 0 ? overlap : layout_overlap(scans, r.poses, po), options,
-                           preprocessed, note);
+                           preprocessed, note, guessed);
     if (note.empty()) break;
     placed_notes.push_back(note);
+    guessed_any = guessed_any || guessed;
   }
   r.warnings.insert(r.warnings.begin(), placed_notes.begin(), placed_notes.end());
+  // In a room turned by 90 or 180 deg a scan matches one partner almost as well as right: a
+  // placement no second edge agrees with is a guess (the bundled room with prior p13: the four
+  // RANSAC edges of scan 4 turned it 89-121 deg, the truth was 67), so it is checked too.
+  if (guessed_any && options.min_confirmed_fraction > 0.0)
+    doubt += std::string(doubt.empty() ? "" : "; ") + "the fallback placed scans by RANSAC edges no other edge agreed with";
   return r;
 }
 
