@@ -245,7 +245,8 @@ TEST(LayoutRefinement, FallbackPlacementNoEdgeConfirmsIsCheckedAgainstClassicalS
   // agree on nothing. Taken unchecked, such a guess was returned as converged; now classical-sparse
   // registers the scans too and the result whose accepted edges overlap more is kept. (This room
   // is nearly symmetric: scan 4 turned 121 deg overlaps its partners as well as at the truth, so
-  // here the check keeps the guess; with p13's own layout it returned classical-sparse's poses.)
+  // here the check keeps the guess; from p13 + s19's FUSER-DF layout it returned classical-sparse's
+  // poses, 75 -> 100% RR.)
   const auto& s = sample();
   PoseList layout = perturb(s.gt, 3.0, 0.05, 7);
   Vector6d p13_error;

@@ -288,8 +288,9 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   }
   r.warnings.insert(r.warnings.begin(), placed_notes.begin(), placed_notes.end());
   // In a room turned by 90 or 180 deg a scan matches one partner almost as well as right: a
-  // placement no second edge agrees with is a guess (the bundled room with prior p13: the four
-  // RANSAC edges of scan 4 turned it 89-121 deg, the truth was 67), so it is checked too.
+  // placement no second edge agrees with is a guess (the bundled room from p13 + s19's FUSER-DF
+  // layout, `fuser+icp --surrogate`: the four RANSAC edges of scan 4 turned it 89-121 deg, the
+  // truth was 67), so it is checked too.
   if (guessed_any && options.min_confirmed_fraction > 0.0)
     doubt += std::string(doubt.empty() ? "" : "; ") + "the fallback placed scans by RANSAC edges no other edge agreed with";
   return r;
