@@ -40,7 +40,8 @@ struct LayoutRefineOptions {
   /// classical-sparse registers the scans as well and the result whose accepted edges overlap
   /// more (sum of their scores) is returned, reported in warnings; 0 = never. Below 0.6 on 12 of
   /// 60 held-out runs (priors v1 and p12 on 30 synthetic sequences), 11 of them failures (RR
-  /// 4-57%); on the bundled room with prior p12, 7 of 16 (RR 25% unchecked).
+  /// 4-57%); on the bundled room with prior p12, 7 of 16 (RR 25% unchecked). A fallback
+  /// placement that no second RANSAC edge confirms is checked the same way (unless this is 0).
   double min_confirmed_fraction = 0.6;
   /// Pick the pairs again from the refined poses and run ICP once more on them (from 3 voxels,
   /// no RANSAC): ICP from the layout can settle a few centimetres off where the layout was a few
