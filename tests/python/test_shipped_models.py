@@ -39,8 +39,8 @@ def median_re(method):
 
 
 def test_fuser_df_refines_the_prior_on_the_bundled_sample():
-    # Prior v2 alone: ~42 deg median RE; with the default 5 steps of the shipped surrogate v3: ~5
-    # (the previous pair: ~52 and ~13). The prior used as its own denoiser (an untrained
+    # Prior v3 (p13) alone: ~35 deg median RE; with the default 5 steps of surrogate v5 (s19): ~6
+    # (prior v2 + surrogate v4: ~42 and ~4; v1 + v2: ~52 and ~13). The prior used as its own denoiser (an untrained
     # surrogate) makes it worse, not better.
     fuser, df = median_re("fuser"), median_re("fuser-df")
     assert df < 0.6 * fuser, (fuser, df)
