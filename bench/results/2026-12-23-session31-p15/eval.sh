@@ -3,7 +3,7 @@
 # on a mix between p12's and p13's: default 0.45, video 0.1, scan frame_gap 0.1-0.5 s 0.2, scan frame_gap
 # 0.3-2.0 s 0.25) with the shipped surrogate s19 (trained against p13), plain, with ICP and with FUSER-DF,
 # against the shipped pair (p13 + s19) in the same run. P15 = the F16 export of training/runs/p15 (
-# kept as training/checkpoints/p15_prior_f16.safetensors) (fuser_train.export --ckpt training/runs/p15/ckpt.pt --out P15 --role prior --f16).
+# kept as training/checkpoints/p15_prior_f16.safetensors until session 32, then in the history at c71690c) (fuser_train.export --ckpt training/runs/p15/ckpt.pt --out P15 --role prior --f16).
 # ~6 min on 2 cores.
 set -e
 cd "$(dirname "$0")/../../.."
