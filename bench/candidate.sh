@@ -8,9 +8,10 @@
 # and pair/ with table.md). HELD_METHODS defaults to fuser,fuser+icp,fuser-df. Needs the
 # binaries in build-foundation/bin and Debian's /usr/bin/python3. CANDIDATE_DATASETS (comma list)
 # replaces the real sets of the second check, CANDIDATE_METHODS its methods (a surrogate-only
-# candidate needs only identity,fuser-df).
+# candidate needs only identity,fuser-df). HELD_SEEDS (default 900000200-900000229) picks the
+# held-out sequences.
 set -e
-[ $# -ge 3 ] || { sed -n 2,9p "$0"; exit 2; }
+[ $# -ge 3 ] || { sed -n 2,12p "$0"; exit 2; }
 prior=$1 surrogate=$2 out=$3 held_methods=${4:-fuser,fuser+icp,fuser-df} held_file=${5:-held.md}
 cd "$(dirname "$0")/.."
 candidate=/tmp/candidate_$(basename "$prior" .safetensors)   # the model column of the held-out table
@@ -20,7 +21,7 @@ cp "$surrogate" "$candidate/fuser_small_surrogate.safetensors"
 mkdir -p "$out"
 date
 /usr/bin/python3 bench/heldout.py --build build-foundation/bin --work /tmp/held --models "models,$candidate" \
-  --methods "$held_methods" --seeds 900000200-900000229 --threads 2 --out "$out/$held_file"
+  --methods "$held_methods" --seeds "${HELD_SEEDS:-900000200-900000229}" --threads 2 --out "$out/$held_file"
 date
 bench/run --models "$candidate" --build build-foundation/bin --methods "${CANDIDATE_METHODS:-identity,fuser,fuser+icp,fuser-df}" \
   --datasets "${CANDIDATE_DATASETS:-3dmatch_redkitchen_frag6,3dmatch_toolbox_rgbd_clip10,rgbd_every2,synth_10}" --scaling none \
