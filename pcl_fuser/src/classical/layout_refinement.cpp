@@ -1,5 +1,6 @@
 #include "pcl_fuser/classical/layout_refinement.hpp"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <map>
 #include <memory>
@@ -38,6 +39,7 @@ AlignResult refine_on_pairs(const std::vector<Cloud>& scans, const PoseList& lay
   ro.global_fallback_score = options.fallback_score;
   if (layout_rotation_trusted) ro.global_fallback_max_turn_deg = ro.max_rotation_change_deg;
   ro.seed = options.seed;
+  ro.free_space = options.free_space;
   ro.progress = options.progress;
   ro.preprocessed = preprocessed;
   return refine_with_pairs(scans, layout, pairs, ro);
@@ -85,6 +87,89 @@ double consistent_overlap(const AlignResult& r) {
   for (const auto& e : r.edges)
     if (e.accepted) s += e.score;
   return s;
+}
+
+/// Two registered scans placed so that one lies where the other's sensor saw through (free_space.hpp).
+struct FreeSpaceConflict {
+  int i = 0, j = 0;
+  double violation = 0.0;
+};
+
+/// The ICP preprocessing of the scans (points, normals, range images) at the refinement's voxel.
+const PreprocessedScans& icp_scans(const std::vector<Cloud>& scans, const LayoutRefineOptions& options,
+                                   PreprocessedScans& cache) {
+  if (cache.scans.size() != scans.size()) {
+    PreprocessOptions pre;
+    pre.voxel = options.voxel > 0 ? options.voxel : auto_voxel(scans);
+    pre.threads = options.threads;
+    pre.compute_features = false;
+    cache.voxel = pre.voxel;
+    cache.scans = preprocess_scans(scans, pre);
+  }
+  return cache;
+}
+
+/// The pairs of registered scans whose placement at r's poses contradicts what one of their
+/// sensors saw (violation above check.max_violation), among the pairs whose bounding boxes meet.
+/// A wrong placement can be consistent with every edge it has: in a nearly symmetric room a scan
+/// turned 121 deg ICP-tied to three partners at normal overlap (bundled room, prior p17), and
+/// only a scan it has no edge with saw through it (20% of its points). Empty if the data fail the
+/// sensor-frame test on r's accepted edges (origins that are not centres of projection).
+std::vector<FreeSpaceConflict> free_space_conflicts(const AlignResult& r, const PreprocessedScans& pre,
+                                                    const FreeSpaceCheck& check, int threads) {
+  std::vector<FreeSpaceConflict> out;
+  if (check.max_violation >= 1.0) return out;
+  const auto& f = pre.scans;
+  const int n = static_cast<int>(f.size());
+  auto violation = [&](int i, int j) {
+    return pair_free_space_violation(*f[i].view, *f[i].points, *f[j].view, *f[j].points,
+                                     se3::inverse(r.poses[i]) * r.poses[j], pre.voxel);
+  };
+  std::vector<double> gate;
+  for (const auto& e : r.edges)
+    if (e.accepted && e.score >= check.gate_score && r.registered[e.i] && r.registered[e.j])
+      gate.push_back(violation(e.i, e.j));
+  if (static_cast<int>(gate.size()) < check.min_pairs) return out;
+  std::nth_element(gate.begin(), gate.begin() + gate.size() / 2, gate.end());
+  if (gate[gate.size() / 2] > check.sensor_frame_median) return out;
+  std::vector<Eigen::AlignedBox3d> box(n);  // world bounding box of each registered scan
+  for (int v = 0; v < n; ++v) {
+    if (!r.registered[v]) continue;
+    Eigen::AlignedBox3d local;
+    for (const auto& p : *f[v].points) local.extend(p.getVector3fMap().cast<double>());
+    for (int c = 0; c < 8 && !local.isEmpty(); ++c)
+      box[v].extend(r.poses[v].topLeftCorner<3, 3>() * local.corner(Eigen::AlignedBox3d::CornerType(c)) +
+                    r.poses[v].topRightCorner<3, 1>());
+  }
+  std::vector<std::pair<int, int>> pairs;
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (!box[i].isEmpty() && !box[j].isEmpty() && box[i].intersects(box[j])) pairs.emplace_back(i, j);
+  std::vector<double> v(pairs.size());
+  const int nt = resolve_threads(threads);
+#pragma omp parallel for schedule(dynamic) num_threads(nt)
+  for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(pairs.size()); ++k) v[k] = violation(pairs[k].first, pairs[k].second);
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (v[k] > check.max_violation) out.push_back({pairs[k].first, pairs[k].second, v[k]});
+  return out;
+}
+
+/// Registered scans in no conflict.
+int scans_without_conflict(const AlignResult& r, const std::vector<FreeSpaceConflict>& conflicts) {
+  std::vector<bool> clean = r.registered;
+  for (const auto& c : conflicts) clean[c.i] = clean[c.j] = false;
+  return static_cast<int>(std::count(clean.begin(), clean.end(), true));
+}
+
+std::string describe(const std::vector<FreeSpaceConflict>& conflicts) {
+  std::ostringstream s;
+  s.precision(2);
+  s << "at the refined poses " << conflicts.size() << " scan pair(s) contradict what one of their sensors saw "
+    << "(free-space violation):";
+  for (std::size_t k = 0; k < conflicts.size() && k < 5; ++k)
+    s << ' ' << conflicts[k].i << '-' << conflicts[k].j << " (" << conflicts[k].violation << ')';
+  if (conflicts.size() > 5) s << " ...";
+  return s.str();
 }
 
 PairSelectionOptions pair_options(const LayoutRefineOptions& options) {
@@ -253,7 +338,8 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
 /// if the layout was judged unreliable.
 AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                                const LayoutRefineOptions& options,
-                               const std::shared_ptr<PreprocessedScans>& preprocessed, std::string& doubt) {
+                               const std::shared_ptr<PreprocessedScans>& preprocessed, std::string& doubt,
+                               bool& sparse_instead) {
   if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
     throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
                        std::to_string(options.min_tied_fraction));
@@ -268,7 +354,8 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   r.num_pair_registrations = pairs.size();
   const int n = static_cast<int>(scans.size());
   const int tied = tied_to_reference(r, n, options.reference);
-  if (tied < options.min_tied_fraction * n) return register_sparse_instead(scans, r, tied, options);
+  sparse_instead = tied < options.min_tied_fraction * n;
+  if (sparse_instead) return register_sparse_instead(scans, r, tied, options);
   const auto confirmed = std::count_if(r.edges.begin(), r.edges.end(), [](const PairEdge& e) { return e.accepted; });
   if (!pairs.empty() && double(confirmed) < options.min_confirmed_fraction * double(pairs.size()))
     doubt = "ICP from " + options.layout_name + " gave consistent edges on only " + std::to_string(confirmed) +
@@ -331,21 +418,39 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
                           const LayoutRefineOptions& options) {
   const auto preprocessed = std::make_shared<PreprocessedScans>();  // both rounds, same voxel
   std::string doubt;
-  AlignResult r = refine_from_layout(scans, layout, options, preprocessed, doubt);
+  bool sparse_instead = false;
+  AlignResult r = refine_from_layout(scans, layout, options, preprocessed, doubt, sparse_instead);
   if (options.reselect_round) r = reselect_and_refine(scans, r, options, preprocessed);
+  std::vector<FreeSpaceConflict> conflicts;
+  if (!sparse_instead) {  // classical-sparse's result already: nothing to check it against
+    conflicts = free_space_conflicts(r, icp_scans(scans, options, *preprocessed), options.free_space, options.threads);
+    if (!conflicts.empty()) {
+      if (options.min_confirmed_fraction > 0.0) doubt += std::string(doubt.empty() ? "" : "; ") + describe(conflicts);
+      else r.warnings.push_back(describe(conflicts) + "; not checked against classical-sparse");
+    }
+  }
   if (doubt.empty()) return r;
   // Mostly wrong minima with the layout's scans still tied (a prior that turned part of a room):
   // classical-sparse registers the scans too and the result with more consistent overlap wins.
   // Wrong minima overlap less than right ones, and unregistered scans add nothing: on ten
   // doubtful held-out and sample runs this picked the better result 7 times, the worse once.
+  // Where either result has scans that contradict another's view, the one with more scans free
+  // of that wins first: a wrong placement in a nearly symmetric room can overlap as much.
   AlignResult alt = register_sparse(scans, options);
   if (options.reselect_round) alt = reselect_and_refine(scans, alt, options, preprocessed);
+  const auto alt_conflicts =
+      free_space_conflicts(alt, icp_scans(scans, options, *preprocessed), options.free_space, options.threads);
   const double own = consistent_overlap(r), other = consistent_overlap(alt);
+  const bool by_conflicts = !conflicts.empty() || !alt_conflicts.empty();
+  const int own_clean = scans_without_conflict(r, conflicts), other_clean = scans_without_conflict(alt, alt_conflicts);
+  const bool take_alt = by_conflicts && own_clean != other_clean ? other_clean > own_clean : other > own;
   std::ostringstream note;
   note.precision(3);
-  note << doubt << "; checked against classical-sparse (accepted-edge overlap " << own << " vs " << other << "): ";
-  AlignResult& kept = other > own ? alt : r;
-  note << (&kept == &alt ? "classical-sparse's poses returned" : "kept");
+  note << doubt << "; checked against classical-sparse (accepted-edge overlap " << own << " vs " << other;
+  if (by_conflicts) note << ", scans free of free-space contradictions " << own_clean << " vs " << other_clean;
+  note << "): ";
+  AlignResult& kept = take_alt ? alt : r;
+  note << (take_alt ? "classical-sparse's poses returned" : "kept");
   kept.num_pair_registrations = r.num_pair_registrations + alt.num_pair_registrations;
   kept.warnings.insert(kept.warnings.begin(), note.str());
   return kept;
