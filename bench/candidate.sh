@@ -9,9 +9,11 @@
 # binaries in build-foundation/bin and Debian's /usr/bin/python3. CANDIDATE_DATASETS (comma list)
 # replaces the real sets of the second check, CANDIDATE_METHODS its methods (a surrogate-only
 # candidate needs only identity,fuser-df). HELD_SEEDS (default 900000200-900000229) picks the
-# held-out sequences.
+# held-out sequences; FRESH_SEEDS (e.g. 900000300-900000329) adds a second held-out set, written
+# to fresh_HELD_FILE, so that a ship decision is not tuned to one set. FRESH_METHODS: its methods
+# (default HELD_METHODS).
 set -e
-[ $# -ge 3 ] || { sed -n 2,12p "$0"; exit 2; }
+[ $# -ge 3 ] || { sed -n 2,15p "$0"; exit 2; }
 prior=$1 surrogate=$2 out=$3 held_methods=${4:-fuser,fuser+icp,fuser-df} held_file=${5:-held.md}
 cd "$(dirname "$0")/.."
 candidate=/tmp/candidate_$(basename "$prior" .safetensors)   # the model column of the held-out table
@@ -23,10 +25,17 @@ date
 /usr/bin/python3 bench/heldout.py --build build-foundation/bin --work /tmp/held --models "models,$candidate" \
   --methods "$held_methods" --seeds "${HELD_SEEDS:-900000200-900000229}" --threads 2 --out "$out/$held_file"
 date
+if [ -n "$FRESH_SEEDS" ]; then
+  /usr/bin/python3 bench/heldout.py --build build-foundation/bin --work /tmp/held --models "models,$candidate" \
+    --methods "${FRESH_METHODS:-$held_methods}" --seeds "$FRESH_SEEDS" --threads 2 --out "$out/fresh_$held_file"
+  date
+fi
 bench/run --models "$candidate" --build build-foundation/bin --methods "${CANDIDATE_METHODS:-identity,fuser,fuser+icp,fuser-df}" \
   --datasets "${CANDIDATE_DATASETS:-3dmatch_redkitchen_frag6,3dmatch_toolbox_rgbd_clip10,rgbd_every2,synth_10}" --scaling none \
   --threads 2 --out "$out/pair"
 date
 /usr/bin/python3 bench/readme_table.py "$out/pair/summary.json" > "$out/pair/table.md"
 rm -rf "$out/pair/tmp" "$out/pair/eval" "$out/pair/plots" "$candidate"
-cat "$out/$held_file" "$out/pair/table.md"
+cat "$out/$held_file"
+[ -z "$FRESH_SEEDS" ] || cat "$out/fresh_$held_file"
+cat "$out/pair/table.md"

@@ -239,13 +239,12 @@ TEST(LayoutRefinement, LayoutTiedByWrongMinimaIsCheckedAgainstClassicalSparse) {
   EXPECT_THROW(classical::refine_layout(s.seq.clouds, layout, o), InvalidInput);
 }
 
-TEST(LayoutRefinement, FallbackPlacementNoEdgeConfirmsIsCheckedAgainstClassicalSparse) {
+TEST(LayoutRefinement, FallbackPlacementNoEdgeConfirmsIsChecked) {
   // Scan 4 off by prior p13's error on this room (67 deg, 0.5 m), the rest near the truth: ICP
   // ties all but scan 4, whose FPFH + RANSAC edges against the tied scans turn it 90-120 deg and
-  // agree on nothing. Taken unchecked, such a guess was returned as converged; now classical-sparse
-  // registers the scans too. This room is nearly symmetric: scan 4 turned 121 deg overlaps its
-  // partners more than at the truth, and only the free-space check (scan 6 sees through it)
-  // makes classical-sparse's poses win.
+  // agree on nothing. Taken unchecked, such a guess was returned as converged. This room is
+  // nearly symmetric: scan 4 turned 121 deg overlaps its partners more than at the truth, and
+  // only the free-space check (scan 6 sees through it, and it through scan 6) finds it wrong.
   const auto& s = sample();
   PoseList layout = perturb(s.gt, 3.0, 0.05, 7);
   Vector6d p13_error;
@@ -255,28 +254,27 @@ TEST(LayoutRefinement, FallbackPlacementNoEdgeConfirmsIsCheckedAgainstClassicalS
   o.threads = 2;
   const AlignResult r = classical::refine_layout(s.seq.clouds, layout, o);
   ASSERT_FALSE(r.warnings.empty());
-  EXPECT_NE(r.warnings.front().find("the fallback placed scans by RANSAC edges no other edge agreed with"),
-            std::string::npos)
-      << r.warnings.front();
-  EXPECT_NE(r.warnings.front().find("checked against classical-sparse"), std::string::npos) << r.warnings.front();
   std::vector<int> all(s.seq.size());
   for (int i = 0; i < static_cast<int>(s.seq.size()); ++i) all[i] = i;
   expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
 
-  o.min_confirmed_fraction = 0.0;  // no check: the guess is returned as it is
+  o.min_confirmed_fraction = 0.0;  // no checks: the guess is returned as it is
+  o.free_space.max_violation = 1.0;
   const AlignResult unchecked = classical::refine_layout(s.seq.clouds, layout, o);
-  for (const auto& w : unchecked.warnings) EXPECT_EQ(w.find("poses returned"), std::string::npos) << w;
+  for (const auto& w : unchecked.warnings) EXPECT_EQ(w.find("classical-sparse"), std::string::npos) << w;
   EXPECT_LT(unchecked.num_pair_registrations, r.num_pair_registrations);
   const PoseList g = se3::gauge_fix(s.gt, 0), p = se3::gauge_fix(unchecked.poses, 0);
   EXPECT_GT(se3::rotation_error_deg(p[4].block<3, 3>(0, 0), g[4].block<3, 3>(0, 0)), 15.0)
       << "RANSAC now places scan 4 right; the test would show nothing";
 }
 
-TEST(LayoutRefinement, ScanInAnotherScansFreeSpaceIsCheckedAgainstClassicalSparse) {
+TEST(LayoutRefinement, ScanInAnotherScansFreeSpaceIsPlacedAgain) {
   // Prior p17's layout of this room turns scan 4 by 80 deg: ICP ties it at 121 deg / 3.4 m by
   // three edges that agree (scans 0, 1, 7; overlap 0.36-0.38), no edge check fires, and the
-  // accepted edges overlap more than classical-sparse's (7.84 vs 7.62). But a fifth of scan 4's
-  // points lie in space that scan 6, with which it has no edge, saw through.
+  // accepted edges overlap more than classical-sparse's (7.84 vs 7.62). But scan 4 and scan 6,
+  // with which it has no edge, each lie in space the other's sensor saw through (14% and 20% of
+  // their points): scan 4's edges are cut and RANSAC places it again, refusing placements into
+  // observed free space (the wrong turn, agreed by three partners, is one).
   const auto& s = sample();
   const PoseList layout = saved_layout("synthetic_room_p17_layout.txt");
   std::vector<int> all(s.seq.size());
@@ -285,25 +283,25 @@ TEST(LayoutRefinement, ScanInAnotherScansFreeSpaceIsCheckedAgainstClassicalSpars
   o.threads = 2;
   const AlignResult r = classical::refine_layout(s.seq.clouds, layout, o);
   ASSERT_FALSE(r.warnings.empty());
-  EXPECT_NE(r.warnings.front().find("contradict what one of their sensors saw"), std::string::npos)
+  EXPECT_NE(r.warnings.front().find("scan 4 contradicted what other scans' sensors saw"), std::string::npos)
       << r.warnings.front();
-  EXPECT_NE(r.warnings.front().find("classical-sparse's poses returned"), std::string::npos) << r.warnings.front();
   expect_close_to_gt(r.poses, s.gt, all, 1.5, 0.05);
 
   classical::LayoutRefineOptions off = o;
   off.free_space.max_violation = 1.0;
   const AlignResult unchecked = classical::refine_layout(s.seq.clouds, layout, off);
-  for (const auto& w : unchecked.warnings) EXPECT_EQ(w.find("classical-sparse"), std::string::npos) << w;
+  for (const auto& w : unchecked.warnings) EXPECT_EQ(w.find("contradict"), std::string::npos) << w;
   const PoseList g = se3::gauge_fix(s.gt, 0), p = se3::gauge_fix(unchecked.poses, 0);
   EXPECT_GT(se3::rotation_error_deg(p[4].block<3, 3>(0, 0), g[4].block<3, 3>(0, 0)), 15.0)
       << "ICP now places scan 4 right from this layout; the test would show nothing";
 
-  classical::LayoutRefineOptions warn_only = o;
-  warn_only.min_confirmed_fraction = 0.0;  // no comparison: the contradiction is only reported
-  const AlignResult reported = classical::refine_layout(s.seq.clouds, layout, warn_only);
+  classical::LayoutRefineOptions report_only = o;  // no fallback, no comparison: only reported
+  report_only.fallback_candidates = 0;
+  report_only.min_confirmed_fraction = 0.0;
+  const AlignResult reported = classical::refine_layout(s.seq.clouds, layout, report_only);
   bool named = false;
   for (const auto& w : reported.warnings)
-    named = named || w.find("4-6") != std::string::npos && w.find("not checked") != std::string::npos;
+    named = named || (w.find("4-6") != std::string::npos && w.find("not checked") != std::string::npos);
   EXPECT_TRUE(named) << "the contradicting pair should be named in a warning";
 }
 

@@ -58,15 +58,22 @@ double RangeImage::violation(const ViewCloud& points, const Pose& T, double abs_
   return seen > 0 ? double(bad) / seen : 0.0;
 }
 
-double pair_free_space_violation(const RangeImage& view_i, const ViewCloud& points_i, const RangeImage& view_j,
-                                 const ViewCloud& points_j, const Pose& T_ij, double voxel, int min_observed) {
-  if (view_i.empty() || view_j.empty()) return 0.0;
+std::pair<double, double> pair_free_space_violations(const RangeImage& view_i, const ViewCloud& points_i,
+                                                     const RangeImage& view_j, const ViewCloud& points_j,
+                                                     const Pose& T_ij, double voxel, int min_observed) {
+  if (view_i.empty() || view_j.empty()) return {0.0, 0.0};
   const double abs_margin = 3.0 * voxel, rel_margin = 0.03;
   int seen_ij = 0, seen_ji = 0;
   const double v_ij = view_i.violation(points_j, T_ij, abs_margin, rel_margin, &seen_ij);
   const Pose T_ji = se3::inverse(T_ij);
   const double v_ji = view_j.violation(points_i, T_ji, abs_margin, rel_margin, &seen_ji);
-  return std::max(seen_ij >= min_observed ? v_ij : 0.0, seen_ji >= min_observed ? v_ji : 0.0);
+  return {seen_ij >= min_observed ? v_ij : 0.0, seen_ji >= min_observed ? v_ji : 0.0};
+}
+
+double pair_free_space_violation(const RangeImage& view_i, const ViewCloud& points_i, const RangeImage& view_j,
+                                 const ViewCloud& points_j, const Pose& T_ij, double voxel, int min_observed) {
+  const auto [v_ij, v_ji] = pair_free_space_violations(view_i, points_i, view_j, points_j, T_ij, voxel, min_observed);
+  return std::max(v_ij, v_ji);
 }
 
 bool violates_free_space(const PairResult& p, const FreeSpaceCheck& check) {

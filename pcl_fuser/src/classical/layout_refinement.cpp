@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <functional>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -109,62 +110,109 @@ const PreprocessedScans& icp_scans(const std::vector<Cloud>& scans, const Layout
   return cache;
 }
 
-/// The pairs of registered scans whose placement at r's poses contradicts what one of their
-/// sensors saw (violation above check.max_violation), among the pairs whose bounding boxes meet.
-/// A wrong placement can be consistent with every edge it has: in a nearly symmetric room a scan
-/// turned 121 deg ICP-tied to three partners at normal overlap (bundled room, prior p17), and
-/// only a scan it has no edge with saw through it (20% of its points). Empty if the data fail the
-/// sensor-frame test on r's accepted edges (origins that are not centres of projection).
+/// Whether the free-space check applies to these scans: r's accepted edges pass the sensor-frame
+/// test (free_space.hpp). Scans whose origin is not a centre of projection would show
+/// contradictions at every placement.
+bool free_space_applies(const AlignResult& r, const PreprocessedScans& pre, const FreeSpaceCheck& check) {
+  if (check.max_violation >= 1.0) return false;
+  std::vector<double> v;
+  for (const auto& e : r.edges)
+    if (e.accepted && e.score >= check.gate_score && r.registered[e.i] && r.registered[e.j]) {
+      const auto& a = pre.scans[e.i];
+      const auto& b = pre.scans[e.j];
+      v.push_back(pair_free_space_violation(*a.view, *a.points, *b.view, *b.points,
+                                            se3::inverse(r.poses[e.i]) * r.poses[e.j], pre.voxel));
+    }
+  if (static_cast<int>(v.size()) < check.min_pairs) return false;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2] <= check.sensor_frame_median;
+}
+
+/// Scans i and j placed at pose_i and pose_j: the lesser of the two directions' free-space
+/// violations (pair_free_space_violations), 0 where their world bounding boxes do not meet. A
+/// wrong placement puts each scan in space the other saw through; seen one way only, 0.1-0.2 also
+/// occurs at the truth (held-out seed 900000313: 0.18 / 0.00 between right scans; bundled room
+/// from prior p17, scan 4 turned 121 deg: 0.20 / 0.14).
+double placement_violation(const PreprocessedScans& pre, int i, const Pose& pose_i, int j, const Pose& pose_j) {
+  const auto& a = pre.scans[i];
+  const auto& b = pre.scans[j];
+  auto world_box = [](const ScanFeatures& f, const Pose& T) {
+    Eigen::AlignedBox3d local, world;
+    for (const auto& p : *f.points) local.extend(p.getVector3fMap().cast<double>());
+    for (int c = 0; c < 8 && !local.isEmpty(); ++c)
+      world.extend(T.topLeftCorner<3, 3>() * local.corner(Eigen::AlignedBox3d::CornerType(c)) +
+                   T.topRightCorner<3, 1>());
+    return world;
+  };
+  const Eigen::AlignedBox3d box_i = world_box(a, pose_i), box_j = world_box(b, pose_j);
+  if (box_i.isEmpty() || box_j.isEmpty() || !box_i.intersects(box_j)) return 0.0;
+  const auto [v_ij, v_ji] =
+      pair_free_space_violations(*a.view, *a.points, *b.view, *b.points, se3::inverse(pose_i) * pose_j, pre.voxel);
+  return std::min(v_ij, v_ji);
+}
+
+/// The pairs of registered scans whose placement at r's poses contradicts what their sensors saw
+/// (placement_violation above check.max_violation). A wrong placement can be consistent with
+/// every edge it has: in a nearly symmetric room a scan turned 121 deg ICP-tied to three partners
+/// at normal overlap (bundled room, prior p17), and only a scan it has no edge with saw through it
+/// (20% of its points). Call it only where the check applies (free_space_applies): whether it does
+/// is a property of the data, decided on a result whose edges are right.
 std::vector<FreeSpaceConflict> free_space_conflicts(const AlignResult& r, const PreprocessedScans& pre,
                                                     const FreeSpaceCheck& check, int threads) {
   std::vector<FreeSpaceConflict> out;
-  if (check.max_violation >= 1.0) return out;
-  const auto& f = pre.scans;
-  const int n = static_cast<int>(f.size());
-  auto violation = [&](int i, int j) {
-    return pair_free_space_violation(*f[i].view, *f[i].points, *f[j].view, *f[j].points,
-                                     se3::inverse(r.poses[i]) * r.poses[j], pre.voxel);
-  };
-  std::vector<double> gate;
-  for (const auto& e : r.edges)
-    if (e.accepted && e.score >= check.gate_score && r.registered[e.i] && r.registered[e.j])
-      gate.push_back(violation(e.i, e.j));
-  if (static_cast<int>(gate.size()) < check.min_pairs) return out;
-  std::nth_element(gate.begin(), gate.begin() + gate.size() / 2, gate.end());
-  if (gate[gate.size() / 2] > check.sensor_frame_median) return out;
-  std::vector<Eigen::AlignedBox3d> box(n);  // world bounding box of each registered scan
-  for (int v = 0; v < n; ++v) {
-    if (!r.registered[v]) continue;
-    Eigen::AlignedBox3d local;
-    for (const auto& p : *f[v].points) local.extend(p.getVector3fMap().cast<double>());
-    for (int c = 0; c < 8 && !local.isEmpty(); ++c)
-      box[v].extend(r.poses[v].topLeftCorner<3, 3>() * local.corner(Eigen::AlignedBox3d::CornerType(c)) +
-                    r.poses[v].topRightCorner<3, 1>());
-  }
+  const int n = static_cast<int>(pre.scans.size());
   std::vector<std::pair<int, int>> pairs;
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j)
-      if (!box[i].isEmpty() && !box[j].isEmpty() && box[i].intersects(box[j])) pairs.emplace_back(i, j);
+      if (r.registered[i] && r.registered[j]) pairs.emplace_back(i, j);
   std::vector<double> v(pairs.size());
   const int nt = resolve_threads(threads);
 #pragma omp parallel for schedule(dynamic) num_threads(nt)
-  for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(pairs.size()); ++k) v[k] = violation(pairs[k].first, pairs[k].second);
+  for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(pairs.size()); ++k) {
+    const auto [i, j] = pairs[k];
+    v[k] = placement_violation(pre, i, r.poses[i], j, r.poses[j]);
+  }
   for (std::size_t k = 0; k < pairs.size(); ++k)
     if (v[k] > check.max_violation) out.push_back({pairs[k].first, pairs[k].second, v[k]});
   return out;
 }
 
-/// Registered scans in no conflict.
-int scans_without_conflict(const AlignResult& r, const std::vector<FreeSpaceConflict>& conflicts) {
-  std::vector<bool> clean = r.registered;
-  for (const auto& c : conflicts) clean[c.i] = clean[c.j] = false;
-  return static_cast<int>(std::count(clean.begin(), clean.end(), true));
+/// The fewest scans that explain every conflict (greedy: the scan in the most conflicts first,
+/// then the one with the least accepted-edge overlap): one misplaced scan in a room contradicts
+/// most of the others, which does not make them wrong.
+std::vector<bool> contradicted_scans(const AlignResult& r, const std::vector<FreeSpaceConflict>& conflicts) {
+  const int n = static_cast<int>(r.registered.size());
+  std::vector<double> strength(n, 0.0);
+  for (const auto& e : r.edges)
+    if (e.accepted) strength[e.i] += e.score, strength[e.j] += e.score;
+  std::vector<bool> out(n, false);
+  for (;;) {
+    std::vector<int> degree(n, 0);
+    for (const auto& c : conflicts)
+      if (!out[c.i] && !out[c.j]) ++degree[c.i], ++degree[c.j];
+    int u = 0;
+    for (int v = 1; v < n; ++v)
+      if (degree[v] > degree[u] || (degree[v] == degree[u] && strength[v] < strength[u])) u = v;
+    if (degree[u] == 0) return out;
+    out[u] = true;
+  }
+}
+
+/// consistent_overlap without the edges of the contradicted scans: the evidence for a result
+/// that nothing contradicts. A scan turned into a wrong minimum of a nearly symmetric room can
+/// overlap its partners as much as at the truth, but then lies in space another sensor saw through.
+double uncontradicted_overlap(const AlignResult& r, const std::vector<FreeSpaceConflict>& conflicts) {
+  const std::vector<bool> out = contradicted_scans(r, conflicts);
+  double s = 0.0;
+  for (const auto& e : r.edges)
+    if (e.accepted && !out[e.i] && !out[e.j]) s += e.score;
+  return s;
 }
 
 std::string describe(const std::vector<FreeSpaceConflict>& conflicts) {
   std::ostringstream s;
   s.precision(2);
-  s << "at the refined poses " << conflicts.size() << " scan pair(s) contradict what one of their sensors saw "
+  s << "at the refined poses " << conflicts.size() << " scan pair(s) contradict what their sensors saw "
     << "(free-space violation):";
   for (std::size_t k = 0; k < conflicts.size() && k < 5; ++k)
     s << ' ' << conflicts[k].i << '-' << conflicts[k].j << " (" << conflicts[k].violation << ')';
@@ -199,10 +247,13 @@ int tied_to_reference(const AlignResult& r, int n, int reference) {
 /// placement, only those move (the others are tried again once these are placed: their layout
 /// may be right, and their partners wrong); if none has, each takes its best-scoring edge and
 /// `guessed` is set. An unplaced scan (no layout pose) is a component of its own and always takes
-/// its best edge.
+/// its best edge. Edges whose motion `allowed` refuses (where given) do not vote.
+/// (scan j of the moved component, G): false refuses the motion.
+using PlacementFilter = std::function<bool(int j, const Pose& G)>;
 std::map<int, const PairResult*> fallback_placements(const std::vector<PairResult>& results, const PoseList& poses,
                                                      const std::vector<int>& label, double min_score,
-                                                     double max_shift, double max_turn_deg, bool& guessed) {
+                                                     double max_shift, double max_turn_deg,
+                                                     const PlacementFilter& allowed, bool& guessed) {
   struct Vote {  // the motion G an edge applies to its component (an unplaced scan: its pose)
     const PairResult* p;
     int comp;
@@ -216,6 +267,7 @@ std::map<int, const PairResult*> fallback_placements(const std::vector<PairResul
     const bool placed = is_valid_pose(poses[p.j]);
     const Pose G = placed ? Pose(poses[p.i] * p.T_ij * se3::inverse(poses[p.j])) : Pose(poses[p.i] * p.T_ij);
     const Eigen::Vector3d at = placed ? Eigen::Vector3d(poses[p.j].topRightCorner<3, 1>()) : Eigen::Vector3d::Zero();
+    if (allowed && !allowed(p.j, G)) continue;
     votes.push_back({&p, label[p.j], placed, G, at});
   }
   std::map<int, std::pair<double, const Vote*>> best_trusted, best_any;  // component -> (support, vote)
@@ -296,9 +348,24 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   pw.voxel = pre.voxel;
   const auto results = register_pairs(feats, candidates, pw, options.threads, options.seed, options.progress);
 
+  // A motion that puts a moved scan into space a tied scan saw through is refused: in a nearly
+  // symmetric room the wrong turn can have more agreeing edges than the right one.
+  PlacementFilter allowed;
+  const PreprocessedScans& icp = icp_scans(scans, options, *preprocessed);
+  if (free_space_applies(r, icp, options.free_space))
+    allowed = [&](int j, const Pose& G) {
+      for (int w = 0; w < n; ++w) {
+        const bool moves = is_valid_pose(r.poses[j]) ? !ok[w] && label[w] == label[j] && is_valid_pose(r.poses[w]) : w == j;
+        if (!moves) continue;
+        const Pose at = is_valid_pose(r.poses[j]) ? Pose(G * r.poses[w]) : G;
+        for (int x = 0; x < n; ++x)
+          if (ok[x] && placement_violation(icp, x, r.poses[x], w, at) > options.free_space.max_violation) return false;
+      }
+      return true;
+    };
   const std::map<int, const PairResult*> best = fallback_placements(
       results, r.poses, label, options.fallback_min_score, 10.0 * pre.voxel, RefineOptions().max_rotation_change_deg,
-      guessed);
+      allowed, guessed);
   const std::size_t spent = r.num_pair_registrations + candidates.size();
   if (best.empty()) {
     AlignResult unchanged = r;
@@ -383,6 +450,59 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   return r;
 }
 
+/// Scans of r's free-space conflicts re-placed one at a time (most conflicts first, then the
+/// weakest accepted edges): the suspect's edges are cut, FPFH + RANSAC places it against the tied
+/// scans with motions into observed free space refused (place_untied_scans), and the result is
+/// kept if a second edge confirms the placement, it ties as many scans and leaves more free of
+/// conflicts. At most three suspects.
+AlignResult repair_free_space_conflicts(const std::vector<Cloud>& scans, AlignResult r,
+                                        std::vector<FreeSpaceConflict>& conflicts, const LayoutRefineOptions& options,
+                                        const std::shared_ptr<PreprocessedScans>& preprocessed) {
+  const int n = static_cast<int>(scans.size());
+  const PairSelectionOptions po = pair_options(options);
+  std::vector<int> tried;
+  for (int attempt = 0; attempt < 3 && !conflicts.empty(); ++attempt) {
+    std::vector<int> degree(n, 0);
+    std::vector<double> strength(n, 0.0);
+    for (const auto& c : conflicts) ++degree[c.i], ++degree[c.j];
+    for (const auto& e : r.edges)
+      if (e.accepted) strength[e.i] += e.score, strength[e.j] += e.score;
+    int u = -1;
+    for (int v = 0; v < n; ++v) {
+      if (degree[v] == 0 || v == options.reference || std::count(tried.begin(), tried.end(), v)) continue;
+      if (u < 0 || degree[v] > degree[u] || (degree[v] == degree[u] && strength[v] < strength[u])) u = v;
+    }
+    if (u < 0) break;
+    tried.push_back(u);
+    AlignResult cut = r;
+    for (auto& e : cut.edges)
+      if (e.i == u || e.j == u) e.accepted = false;
+    LayoutRefineOptions o = options;
+    o.fallback_candidates = std::max(options.fallback_candidates, 8);  // its placed partners may be the wrong ones
+    std::string note;
+    bool guessed = false;
+    AlignResult r2 = place_untied_scans(scans, cut, layout_overlap(scans, r.poses, po), o, preprocessed, note, guessed);
+    if (!note.empty() && options.reselect_round) r2 = reselect_and_refine(scans, r2, options, preprocessed);
+    auto c2 = free_space_conflicts(r2, icp_scans(scans, options, *preprocessed), options.free_space, options.threads);
+    // A placement no second edge confirms is a guess: better left to the comparison with
+    // classical-sparse than taken (held-out seeds 900000225 and 900000302: turned 90-180 deg).
+    if (note.empty() || guessed || tied_to_reference(r2, n, options.reference) < tied_to_reference(r, n, options.reference) ||
+        uncontradicted_overlap(r2, c2) <= uncontradicted_overlap(r, conflicts)) {
+      r.num_pair_registrations = r2.num_pair_registrations;  // the work spent on the attempt
+      continue;
+    }
+    std::vector<std::string> warnings = r.warnings;
+    warnings.insert(warnings.begin(), "scan " + std::to_string(u) +
+                                          " contradicted what other scans' sensors saw (free-space violation); "
+                                          "re-placed by FPFH + RANSAC and refined");
+    warnings.insert(warnings.end(), r2.warnings.begin(), r2.warnings.end());
+    r = std::move(r2);
+    r.warnings = std::move(warnings);
+    conflicts = std::move(c2);
+  }
+  return r;
+}
+
 }  // namespace
 
 AlignResult reselect_and_refine(const std::vector<Cloud>& scans, const AlignResult& first,
@@ -421,9 +541,15 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   bool sparse_instead = false;
   AlignResult r = refine_from_layout(scans, layout, options, preprocessed, doubt, sparse_instead);
   if (options.reselect_round) r = reselect_and_refine(scans, r, options, preprocessed);
+  // Whether the scans are in sensor frames is decided on the layout's refined edges (mostly right
+  // when there is anything to check) and, failing that, on classical-sparse's below.
+  const PreprocessedScans& icp = icp_scans(scans, options, *preprocessed);
+  bool free_space = !sparse_instead && free_space_applies(r, icp, options.free_space);
   std::vector<FreeSpaceConflict> conflicts;
-  if (!sparse_instead) {  // classical-sparse's result already: nothing to check it against
-    conflicts = free_space_conflicts(r, icp_scans(scans, options, *preprocessed), options.free_space, options.threads);
+  if (free_space) {  // not after a hand-over: classical-sparse's result already, nothing to check it against
+    conflicts = free_space_conflicts(r, icp, options.free_space, options.threads);
+    if (!conflicts.empty() && options.fallback_candidates > 0)
+      r = repair_free_space_conflicts(scans, r, conflicts, options, preprocessed);
     if (!conflicts.empty()) {
       if (options.min_confirmed_fraction > 0.0) doubt += std::string(doubt.empty() ? "" : "; ") + describe(conflicts);
       else r.warnings.push_back(describe(conflicts) + "; not checked against classical-sparse");
@@ -434,20 +560,24 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   // classical-sparse registers the scans too and the result with more consistent overlap wins.
   // Wrong minima overlap less than right ones, and unregistered scans add nothing: on ten
   // doubtful held-out and sample runs this picked the better result 7 times, the worse once.
-  // Where either result has scans that contradict another's view, the one with more scans free
-  // of that wins first: a wrong placement in a nearly symmetric room can overlap as much.
+  // The edges of scans that free-space contradictions single out do not count (see
+  // uncontradicted_overlap).
   AlignResult alt = register_sparse(scans, options);
   if (options.reselect_round) alt = reselect_and_refine(scans, alt, options, preprocessed);
-  const auto alt_conflicts =
-      free_space_conflicts(alt, icp_scans(scans, options, *preprocessed), options.free_space, options.threads);
-  const double own = consistent_overlap(r), other = consistent_overlap(alt);
-  const bool by_conflicts = !conflicts.empty() || !alt_conflicts.empty();
-  const int own_clean = scans_without_conflict(r, conflicts), other_clean = scans_without_conflict(alt, alt_conflicts);
-  const bool take_alt = by_conflicts && own_clean != other_clean ? other_clean > own_clean : other > own;
+  std::vector<FreeSpaceConflict> alt_conflicts;
+  if (!free_space && !sparse_instead && free_space_applies(alt, icp, options.free_space)) {
+    free_space = true;
+    conflicts = free_space_conflicts(r, icp, options.free_space, options.threads);
+  }
+  if (free_space) alt_conflicts = free_space_conflicts(alt, icp, options.free_space, options.threads);
+  const double own = uncontradicted_overlap(r, conflicts), other = uncontradicted_overlap(alt, alt_conflicts);
+  const bool take_alt = other > own;
   std::ostringstream note;
   note.precision(3);
   note << doubt << "; checked against classical-sparse (accepted-edge overlap " << own << " vs " << other;
-  if (by_conflicts) note << ", scans free of free-space contradictions " << own_clean << " vs " << other_clean;
+  if (!conflicts.empty() || !alt_conflicts.empty())
+    note << " without the scans free-space contradictions single out (" << conflicts.size() << " vs "
+         << alt_conflicts.size() << " contradicting pairs)";
   note << "): ";
   AlignResult& kept = take_alt ? alt : r;
   note << (take_alt ? "classical-sparse's poses returned" : "kept");

@@ -7,6 +7,7 @@
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
+#include <utility>
 #include <vector>
 
 #include "pcl_fuser/core/types.hpp"
@@ -59,8 +60,13 @@ bool violates_free_space(const PairResult& p, const FreeSpaceCheck& check);
 /// number rejected, or -1 if the data failed the sensor-frame test (nothing changed).
 int reject_free_space_violations(std::vector<PairResult>& pairs, const FreeSpaceCheck& check = {});
 
-/// max of the two directions' violations for target i, source j and T_ij (0 when fewer than
-/// min_observed points of either scan fall on the other's observed directions).
+/// The two directions' violations for target i, source j and T_ij: j's points in i's view, i's
+/// points in j's view (each 0 when fewer than min_observed points fall on observed directions).
+std::pair<double, double> pair_free_space_violations(const RangeImage& view_i, const ViewCloud& points_i,
+                                                     const RangeImage& view_j, const ViewCloud& points_j,
+                                                     const Pose& T_ij, double voxel, int min_observed = 50);
+
+/// max of the two directions' violations (pair_free_space_violations).
 double pair_free_space_violation(const RangeImage& view_i, const ViewCloud& points_i, const RangeImage& view_j,
                                  const ViewCloud& points_j, const Pose& T_ij, double voxel, int min_observed = 50);
 
