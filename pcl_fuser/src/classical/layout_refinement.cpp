@@ -81,15 +81,6 @@ AlignResult register_sparse_instead(const std::vector<Cloud>& scans, const Align
   return r;
 }
 
-/// How much a result's consistent edges overlap: the sum of the scores of its accepted edges.
-/// Scans left unregistered or tied by wrong minima contribute little.
-double consistent_overlap(const AlignResult& r) {
-  double s = 0.0;
-  for (const auto& e : r.edges)
-    if (e.accepted) s += e.score;
-  return s;
-}
-
 /// Two registered scans placed so that one lies where the other's sensor saw through (free_space.hpp).
 struct FreeSpaceConflict {
   int i = 0, j = 0;
@@ -177,35 +168,42 @@ std::vector<FreeSpaceConflict> free_space_conflicts(const AlignResult& r, const 
   return out;
 }
 
-/// The fewest scans that explain every conflict (greedy: the scan in the most conflicts first,
-/// then the one with the least accepted-edge overlap): one misplaced scan in a room contradicts
-/// most of the others, which does not make them wrong.
-std::vector<bool> contradicted_scans(const AlignResult& r, const std::vector<FreeSpaceConflict>& conflicts) {
-  const int n = static_cast<int>(r.registered.size());
-  std::vector<double> strength(n, 0.0);
+/// Per scan, the summed overlap scores of its accepted edges.
+std::vector<double> edge_strength(const AlignResult& r) {
+  std::vector<double> strength(r.registered.size(), 0.0);
   for (const auto& e : r.edges)
     if (e.accepted) strength[e.i] += e.score, strength[e.j] += e.score;
-  std::vector<bool> out(n, false);
-  for (;;) {
-    std::vector<int> degree(n, 0);
-    for (const auto& c : conflicts)
-      if (!out[c.i] && !out[c.j]) ++degree[c.i], ++degree[c.j];
-    int u = 0;
-    for (int v = 1; v < n; ++v)
-      if (degree[v] > degree[u] || (degree[v] == degree[u] && strength[v] < strength[u])) u = v;
-    if (degree[u] == 0) return out;
-    out[u] = true;
-  }
+  return strength;
 }
 
-/// consistent_overlap without the edges of the contradicted scans: the evidence for a result
-/// that nothing contradicts. A scan turned into a wrong minimum of a nearly symmetric room can
-/// overlap its partners as much as at the truth, but then lies in space another sensor saw through.
+/// The scan to blame first: in the most conflicts not yet explained by `blamed`, then the one with
+/// the least edge strength; -1 if none is left. `skip` scans are never picked.
+int most_contradicted(const std::vector<FreeSpaceConflict>& conflicts, const std::vector<double>& strength,
+                      const std::vector<bool>& blamed, const std::vector<bool>& skip) {
+  const int n = static_cast<int>(strength.size());
+  std::vector<int> degree(n, 0);
+  for (const auto& c : conflicts)
+    if (!blamed[c.i] && !blamed[c.j]) ++degree[c.i], ++degree[c.j];
+  int u = -1;
+  for (int v = 0; v < n; ++v)
+    if (degree[v] > 0 && !skip[v] &&
+        (u < 0 || degree[v] > degree[u] || (degree[v] == degree[u] && strength[v] < strength[u])))
+      u = v;
+  return u;
+}
+
+/// The evidence for a result that nothing contradicts: the summed scores of its accepted edges,
+/// without the edges of the fewest scans that explain every conflict (greedy, most_contradicted).
+/// One misplaced scan in a room contradicts most of the others, which does not make them wrong;
+/// and a scan turned into a wrong minimum of a nearly symmetric room can overlap its partners as
+/// much as at the truth. Unregistered scans and wrong minima add little.
 double uncontradicted_overlap(const AlignResult& r, const std::vector<FreeSpaceConflict>& conflicts) {
-  const std::vector<bool> out = contradicted_scans(r, conflicts);
+  const std::vector<double> strength = edge_strength(r);
+  std::vector<bool> blamed(strength.size(), false);
+  for (int u; (u = most_contradicted(conflicts, strength, blamed, blamed)) >= 0;) blamed[u] = true;
   double s = 0.0;
   for (const auto& e : r.edges)
-    if (e.accepted && !out[e.i] && !out[e.j]) s += e.score;
+    if (e.accepted && !blamed[e.i] && !blamed[e.j]) s += e.score;
   return s;
 }
 
@@ -355,7 +353,8 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   if (free_space_applies(r, icp, options.free_space))
     allowed = [&](int j, const Pose& G) {
       for (int w = 0; w < n; ++w) {
-        const bool moves = is_valid_pose(r.poses[j]) ? !ok[w] && label[w] == label[j] && is_valid_pose(r.poses[w]) : w == j;
+        const bool moves =
+            is_valid_pose(r.poses[j]) ? !ok[w] && label[w] == label[j] && is_valid_pose(r.poses[w]) : w == j;
         if (!moves) continue;
         const Pose at = is_valid_pose(r.poses[j]) ? Pose(G * r.poses[w]) : G;
         for (int x = 0; x < n; ++x)
@@ -453,27 +452,19 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
 /// Scans of r's free-space conflicts re-placed one at a time (most conflicts first, then the
 /// weakest accepted edges): the suspect's edges are cut, FPFH + RANSAC places it against the tied
 /// scans with motions into observed free space refused (place_untied_scans), and the result is
-/// kept if a second edge confirms the placement, it ties as many scans and leaves more free of
-/// conflicts. At most three suspects.
+/// kept if a second edge confirms the placement, it ties as many scans and has more
+/// uncontradicted overlap. At most three suspects.
 AlignResult repair_free_space_conflicts(const std::vector<Cloud>& scans, AlignResult r,
                                         std::vector<FreeSpaceConflict>& conflicts, const LayoutRefineOptions& options,
                                         const std::shared_ptr<PreprocessedScans>& preprocessed) {
   const int n = static_cast<int>(scans.size());
   const PairSelectionOptions po = pair_options(options);
-  std::vector<int> tried;
+  std::vector<bool> tried(n, false), none(n, false);
+  tried[options.reference] = true;  // the gauge stays where it is
   for (int attempt = 0; attempt < 3 && !conflicts.empty(); ++attempt) {
-    std::vector<int> degree(n, 0);
-    std::vector<double> strength(n, 0.0);
-    for (const auto& c : conflicts) ++degree[c.i], ++degree[c.j];
-    for (const auto& e : r.edges)
-      if (e.accepted) strength[e.i] += e.score, strength[e.j] += e.score;
-    int u = -1;
-    for (int v = 0; v < n; ++v) {
-      if (degree[v] == 0 || v == options.reference || std::count(tried.begin(), tried.end(), v)) continue;
-      if (u < 0 || degree[v] > degree[u] || (degree[v] == degree[u] && strength[v] < strength[u])) u = v;
-    }
+    const int u = most_contradicted(conflicts, edge_strength(r), none, tried);
     if (u < 0) break;
-    tried.push_back(u);
+    tried[u] = true;
     AlignResult cut = r;
     for (auto& e : cut.edges)
       if (e.i == u || e.j == u) e.accepted = false;
@@ -486,7 +477,8 @@ AlignResult repair_free_space_conflicts(const std::vector<Cloud>& scans, AlignRe
     auto c2 = free_space_conflicts(r2, icp_scans(scans, options, *preprocessed), options.free_space, options.threads);
     // A placement no second edge confirms is a guess: better left to the comparison with
     // classical-sparse than taken (held-out seeds 900000225 and 900000302: turned 90-180 deg).
-    if (note.empty() || guessed || tied_to_reference(r2, n, options.reference) < tied_to_reference(r, n, options.reference) ||
+    if (note.empty() || guessed ||
+        tied_to_reference(r2, n, options.reference) < tied_to_reference(r, n, options.reference) ||
         uncontradicted_overlap(r2, c2) <= uncontradicted_overlap(r, conflicts)) {
       r.num_pair_registrations = r2.num_pair_registrations;  // the work spent on the attempt
       continue;
@@ -557,11 +549,10 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   }
   if (doubt.empty()) return r;
   // Mostly wrong minima with the layout's scans still tied (a prior that turned part of a room):
-  // classical-sparse registers the scans too and the result with more consistent overlap wins.
-  // Wrong minima overlap less than right ones, and unregistered scans add nothing: on ten
-  // doubtful held-out and sample runs this picked the better result 7 times, the worse once.
-  // The edges of scans that free-space contradictions single out do not count (see
-  // uncontradicted_overlap).
+  // classical-sparse registers the scans too and the result with more uncontradicted overlap
+  // wins. Wrong minima overlap less than right ones, and unregistered scans add nothing: on ten
+  // doubtful held-out and sample runs the overlap alone picked the better result 7 times, the
+  // worse once.
   AlignResult alt = register_sparse(scans, options);
   if (options.reselect_round) alt = reselect_and_refine(scans, alt, options, preprocessed);
   std::vector<FreeSpaceConflict> alt_conflicts;

@@ -47,11 +47,12 @@ struct LayoutRefineOptions {
   /// no RANSAC): ICP from the layout can settle a few centimetres off where the layout was a few
   /// degrees off. Costs ~2x the ICP pairs; false = one round.
   bool reselect_round = true;
-  /// The refined result is checked for scans that contradict what another scan's sensor saw
-  /// (placed in its observed free space, see free_space.hpp): any such pair makes the result
-  /// doubtful (checked against classical-sparse as above, unless min_confirmed_fraction is 0), and
-  /// the comparison then counts the scans free of contradictions first. Also applied to the ICP
-  /// edges. max_violation >= 1 turns it off.
+  /// Free-space check (free_space.hpp), on data that pass its sensor-frame test: ICP edges that
+  /// fail it are dropped; RANSAC placements of misplaced scans that put them into space a tied
+  /// scan saw through are refused; and pairs of scans that each lie in space the other saw through
+  /// at the refined poses get their scans re-placed (fallback_candidates > 0), what is left makes
+  /// the result doubtful (checked against classical-sparse, comparing accepted-edge overlap
+  /// without the contradicted scans). max_violation >= 1 turns it off.
   FreeSpaceCheck free_space;
   std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
   /// What the layout is, in warnings ("the predicted layout", "the initial poses").
