@@ -104,6 +104,7 @@ int main(int argc, char** argv) {
     if (opt.method == "icp" && !args.has("init"))
       throw InvalidInput("--method icp refines initial poses: give them with --init FILE");
     MultiviewRegistration registration(opt);  // validates the options before any file is read
+    if (args.has("out")) pose_format_from_path(args.get("out"));  // an unknown format fails before the work
 
     clock.mark("read");
     const ScanSequence seq = load_input(args.positional());

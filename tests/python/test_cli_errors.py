@@ -222,3 +222,9 @@ def test_failed_outputs_leave_no_partial_file(scans, tmp_path):
     merged.mkdir()
     expect_error(run(*FAST, "--merged", merged, scans), "merged.ply")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["merged.ply", "out.g2o", "scans"]
+
+
+def test_unknown_output_format_fails_before_the_work(tmp_path):
+    # Checked before the scans are read: the error names the --out file, not the missing folder.
+    expect_error(run(*FAST, "--out", tmp_path / "poses.xyz", tmp_path / "no_such_folder"), "poses.xyz",
+                 "unknown pose file extension")
