@@ -87,9 +87,15 @@ struct FreeSpaceConflict {
   double violation = 0.0;
 };
 
-/// The ICP preprocessing of the scans (points, normals, range images) at the refinement's voxel.
-const PreprocessedScans& icp_scans(const std::vector<Cloud>& scans, const LayoutRefineOptions& options,
-                                   PreprocessedScans& cache) {
+/// The ICP preprocessing of the scans (points, normals, range images) at the refinement's voxel,
+/// with each scan's bounding box in its own frame (computed once: placement_violation is asked
+/// for every pair and every RANSAC vote).
+struct ScanViews {
+  const PreprocessedScans* pre = nullptr;
+  std::vector<Eigen::AlignedBox3d> local_box;
+};
+
+ScanViews scan_views(const std::vector<Cloud>& scans, const LayoutRefineOptions& options, PreprocessedScans& cache) {
   if (cache.scans.size() != scans.size()) {
     PreprocessOptions pre;
     pre.voxel = options.voxel > 0 ? options.voxel : auto_voxel(scans);
@@ -98,7 +104,14 @@ const PreprocessedScans& icp_scans(const std::vector<Cloud>& scans, const Layout
     cache.voxel = pre.voxel;
     cache.scans = preprocess_scans(scans, pre);
   }
-  return cache;
+  ScanViews v;
+  v.pre = &cache;
+  for (const auto& f : cache.scans) {
+    Eigen::AlignedBox3d box;
+    for (const auto& p : *f.points) box.extend(p.getVector3fMap().cast<double>());
+    v.local_box.push_back(box);
+  }
+  return v;
 }
 
 /// Whether the free-space check applies to these scans: r's accepted edges pass the sensor-frame
@@ -124,21 +137,21 @@ bool free_space_applies(const AlignResult& r, const PreprocessedScans& pre, cons
 /// wrong placement puts each scan in space the other saw through; seen one way only, 0.1-0.2 also
 /// occurs at the truth (held-out seed 900000313: 0.18 / 0.00 between right scans; bundled room
 /// from prior p17, scan 4 turned 121 deg: 0.20 / 0.14).
-double placement_violation(const PreprocessedScans& pre, int i, const Pose& pose_i, int j, const Pose& pose_j) {
-  const auto& a = pre.scans[i];
-  const auto& b = pre.scans[j];
-  auto world_box = [](const ScanFeatures& f, const Pose& T) {
-    Eigen::AlignedBox3d local, world;
-    for (const auto& p : *f.points) local.extend(p.getVector3fMap().cast<double>());
+double placement_violation(const ScanViews& views, int i, const Pose& pose_i, int j, const Pose& pose_j) {
+  auto world_box = [&](int v, const Pose& T) {
+    Eigen::AlignedBox3d world;
+    const Eigen::AlignedBox3d& local = views.local_box[v];
     for (int c = 0; c < 8 && !local.isEmpty(); ++c)
       world.extend(T.topLeftCorner<3, 3>() * local.corner(Eigen::AlignedBox3d::CornerType(c)) +
                    T.topRightCorner<3, 1>());
     return world;
   };
-  const Eigen::AlignedBox3d box_i = world_box(a, pose_i), box_j = world_box(b, pose_j);
+  const Eigen::AlignedBox3d box_i = world_box(i, pose_i), box_j = world_box(j, pose_j);
   if (box_i.isEmpty() || box_j.isEmpty() || !box_i.intersects(box_j)) return 0.0;
-  const auto [v_ij, v_ji] =
-      pair_free_space_violations(*a.view, *a.points, *b.view, *b.points, se3::inverse(pose_i) * pose_j, pre.voxel);
+  const auto& a = views.pre->scans[i];
+  const auto& b = views.pre->scans[j];
+  const auto [v_ij, v_ji] = pair_free_space_violations(*a.view, *a.points, *b.view, *b.points,
+                                                       se3::inverse(pose_i) * pose_j, views.pre->voxel);
   return std::min(v_ij, v_ji);
 }
 
@@ -148,10 +161,10 @@ double placement_violation(const PreprocessedScans& pre, int i, const Pose& pose
 /// at normal overlap (bundled room, prior p17), and only a scan it has no edge with saw through it
 /// (20% of its points). Call it only where the check applies (free_space_applies): whether it does
 /// is a property of the data, decided on a result whose edges are right.
-std::vector<FreeSpaceConflict> free_space_conflicts(const AlignResult& r, const PreprocessedScans& pre,
+std::vector<FreeSpaceConflict> free_space_conflicts(const AlignResult& r, const ScanViews& views,
                                                     const FreeSpaceCheck& check, int threads) {
   std::vector<FreeSpaceConflict> out;
-  const int n = static_cast<int>(pre.scans.size());
+  const int n = static_cast<int>(views.local_box.size());
   std::vector<std::pair<int, int>> pairs;
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j)
@@ -161,7 +174,7 @@ std::vector<FreeSpaceConflict> free_space_conflicts(const AlignResult& r, const 
 #pragma omp parallel for schedule(dynamic) num_threads(nt)
   for (std::ptrdiff_t k = 0; k < std::ptrdiff_t(pairs.size()); ++k) {
     const auto [i, j] = pairs[k];
-    v[k] = placement_violation(pre, i, r.poses[i], j, r.poses[j]);
+    v[k] = placement_violation(views, i, r.poses[i], j, r.poses[j]);
   }
   for (std::size_t k = 0; k < pairs.size(); ++k)
     if (v[k] > check.max_violation) out.push_back({pairs[k].first, pairs[k].second, v[k]});
@@ -349,16 +362,17 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   // A motion that puts a moved scan into space a tied scan saw through is refused: in a nearly
   // symmetric room the wrong turn can have more agreeing edges than the right one.
   PlacementFilter allowed;
-  const PreprocessedScans& icp = icp_scans(scans, options, *preprocessed);
-  if (free_space_applies(r, icp, options.free_space))
+  const ScanViews views = scan_views(scans, options, *preprocessed);
+  if (free_space_applies(r, *views.pre, options.free_space))
     allowed = [&](int j, const Pose& G) {
       for (int w = 0; w < n; ++w) {
         const bool moves =
             is_valid_pose(r.poses[j]) ? !ok[w] && label[w] == label[j] && is_valid_pose(r.poses[w]) : w == j;
         if (!moves) continue;
         const Pose at = is_valid_pose(r.poses[j]) ? Pose(G * r.poses[w]) : G;
+        const double limit = options.free_space.max_violation;
         for (int x = 0; x < n; ++x)
-          if (ok[x] && placement_violation(icp, x, r.poses[x], w, at) > options.free_space.max_violation) return false;
+          if (ok[x] && placement_violation(views, x, r.poses[x], w, at) > limit) return false;
       }
       return true;
     };
@@ -456,7 +470,8 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
 /// uncontradicted overlap. At most three suspects.
 AlignResult repair_free_space_conflicts(const std::vector<Cloud>& scans, AlignResult r,
                                         std::vector<FreeSpaceConflict>& conflicts, const LayoutRefineOptions& options,
-                                        const std::shared_ptr<PreprocessedScans>& preprocessed) {
+                                        const std::shared_ptr<PreprocessedScans>& preprocessed,
+                                        const ScanViews& views) {
   const int n = static_cast<int>(scans.size());
   const PairSelectionOptions po = pair_options(options);
   std::vector<bool> tried(n, false), none(n, false);
@@ -474,7 +489,7 @@ AlignResult repair_free_space_conflicts(const std::vector<Cloud>& scans, AlignRe
     bool guessed = false;
     AlignResult r2 = place_untied_scans(scans, cut, layout_overlap(scans, r.poses, po), o, preprocessed, note, guessed);
     if (!note.empty() && options.reselect_round) r2 = reselect_and_refine(scans, r2, options, preprocessed);
-    auto c2 = free_space_conflicts(r2, icp_scans(scans, options, *preprocessed), options.free_space, options.threads);
+    auto c2 = free_space_conflicts(r2, views, options.free_space, options.threads);
     // A placement no second edge confirms is a guess: better left to the comparison with
     // classical-sparse than taken (held-out seeds 900000225 and 900000302: turned 90-180 deg).
     if (note.empty() || guessed ||
@@ -535,13 +550,13 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   if (options.reselect_round) r = reselect_and_refine(scans, r, options, preprocessed);
   // Whether the scans are in sensor frames is decided on the layout's refined edges (mostly right
   // when there is anything to check) and, failing that, on classical-sparse's below.
-  const PreprocessedScans& icp = icp_scans(scans, options, *preprocessed);
-  bool free_space = !sparse_instead && free_space_applies(r, icp, options.free_space);
+  const ScanViews views = scan_views(scans, options, *preprocessed);
+  bool free_space = !sparse_instead && free_space_applies(r, *views.pre, options.free_space);
   std::vector<FreeSpaceConflict> conflicts;
   if (free_space) {  // not after a hand-over: classical-sparse's result already, nothing to check it against
-    conflicts = free_space_conflicts(r, icp, options.free_space, options.threads);
+    conflicts = free_space_conflicts(r, views, options.free_space, options.threads);
     if (!conflicts.empty() && options.fallback_candidates > 0)
-      r = repair_free_space_conflicts(scans, r, conflicts, options, preprocessed);
+      r = repair_free_space_conflicts(scans, r, conflicts, options, preprocessed, views);
     if (!conflicts.empty()) {
       if (options.min_confirmed_fraction > 0.0) doubt += std::string(doubt.empty() ? "" : "; ") + describe(conflicts);
       else r.warnings.push_back(describe(conflicts) + "; not checked against classical-sparse");
@@ -556,11 +571,11 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   AlignResult alt = register_sparse(scans, options);
   if (options.reselect_round) alt = reselect_and_refine(scans, alt, options, preprocessed);
   std::vector<FreeSpaceConflict> alt_conflicts;
-  if (!free_space && !sparse_instead && free_space_applies(alt, icp, options.free_space)) {
+  if (!free_space && !sparse_instead && free_space_applies(alt, *views.pre, options.free_space)) {
     free_space = true;
-    conflicts = free_space_conflicts(r, icp, options.free_space, options.threads);
+    conflicts = free_space_conflicts(r, views, options.free_space, options.threads);
   }
-  if (free_space) alt_conflicts = free_space_conflicts(alt, icp, options.free_space, options.threads);
+  if (free_space) alt_conflicts = free_space_conflicts(alt, views, options.free_space, options.threads);
   const double own = uncontradicted_overlap(r, conflicts), other = uncontradicted_overlap(alt, alt_conflicts);
   const bool take_alt = other > own;
   std::ostringstream note;
