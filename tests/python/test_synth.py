@@ -105,6 +105,40 @@ def test_scan_mode_moves_like_rgbd_scanning():
         assert med < 2 * (0.0012 + 0.0019 * (rng_med - 0.4) ** 2) + 0.01, (med, rng_med)
 
 
+def _occupied_cells(pts, cell=0.05):
+    return len(np.unique(np.floor(pts / cell).astype(np.int64), axis=0))
+
+
+def test_fragments_fuse_later_frames_into_the_first_frames_camera():
+    settings = dict(mode="video", frame_gap=[1.0, 2.0], ideal=True)
+    single = generate_sequence(12, 5, **settings)
+    frag = generate_sequence(12, 5, fragment_frames=[8, 12], fragment_span=[1.0, 2.0], **settings)
+    assert np.array_equal(single.poses, frag.poses)  # same scene, trajectory and first frames
+    assert frag.meta["fragment_frames"] == [8, 12] and single.meta["fragment_frames"] is None
+    grew = 0
+    for one, many in zip(single.clouds, frag.clouds):
+        assert many.dtype == np.float32 and np.isfinite(many).all()
+        # the first frame is part of its fragment (within a voxel's half diagonal of the averages)
+        d = nn_distance(one.astype(np.float64), many.astype(np.float64), 0.1)
+        assert np.median(d) < 0.01, np.median(d)
+        grew += _occupied_cells(many) > 1.2 * _occupied_cells(one)
+    assert grew >= 4  # the camera moved while the fragment was recorded: it covers more surface
+    # the later frames were placed by their true relative poses: fragments meet on the same surfaces
+    meds = _gt_residual(frag, [(i, i + 1) for i in range(4)])
+    assert len(meds) >= 2
+    assert max(m for m, _ in meds) < 0.012, meds
+
+
+def test_fragment_settings_validation():
+    for frames in ([0, 3], [4, 2], [1, 500], [1.5, 3]):
+        with pytest.raises(ValueError, match="fragment_frames"):
+            generate_sequence(1, 3, fragment_frames=frames)
+    with pytest.raises(ValueError, match="fragment_span"):
+        generate_sequence(1, 3, fragment_frames=[2, 3], fragment_span=[2, 1])
+    with pytest.raises(ValueError, match="fragment_span needs fragment_frames"):
+        generate_sequence(1, 3, fragment_span=[1, 2])
+
+
 def test_long_frame_gaps_fit_in_the_clip():
     seq = generate_sequence(4, 5, mode="scan", frame_gap=[8, 10], max_points=500)
     gaps = np.diff(seq.meta["frames_time_s"])
@@ -203,16 +237,18 @@ def test_cli_writes_loadable_folder(tmp_path):
     assert "seed 5" in text and "Sensor" in text
 
 
-def test_source_md_command_reproduces_the_folder(tmp_path):
+@pytest.mark.parametrize("extra", [[], ["--fragment-frames", "3", "5", "--fragment-span", "0.5", "1.0"]])
+def test_source_md_command_reproduces_the_folder(tmp_path, extra):
     env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"))
     first = tmp_path / "a"
     res = subprocess.run([sys.executable, "-m", "fuser_train.synth", "--seed", "6", "--scans", "3", "--mode", "scan",
-                          "--frame-gap", "0.1", "0.4", "--max-points", "1500", "--out", str(first)],
+                          "--frame-gap", "0.1", "0.4", "--max-points", "1500", "--out", str(first)] + extra,
                          env=env, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     line = next(l for l in (first / "SOURCE.md").read_text().splitlines() if l.startswith("- Origin"))
     command = line.split("`")[1].split()
     assert command[:3] == ["PYTHONPATH=training", "/usr/bin/python3", "-m"] and "--frame-gap" in command
+    assert all(flag in command for flag in extra if flag.startswith("--"))
     again = tmp_path / "b"
     res = subprocess.run([sys.executable] + command[2:] + ["--out", str(again)],
                          env=env, capture_output=True, text=True, timeout=120)

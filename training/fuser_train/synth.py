@@ -23,6 +23,12 @@ Settings (all optional; ``None`` = randomised from the seed):
                   (default None: by adjacent_overlap). An overlap target makes every step lose
                   the same view, which rotation does fastest; a fixed frame rate keeps the
                   translation-to-rotation mix of the trajectory, as a real RGB-D stream does.
+  fragment_frames (lo, hi) depth frames fused into each scan, drawn per scan (default None: every
+                  scan is one frame). Like a 3DMatch fragment: the frames from the scan's
+                  pose over the next ``fragment_span`` seconds, in the frame of the first,
+                  averaged in 1 cm voxels (a stand-in for TSDF fusion). The scans' poses and
+                  first frames are those of the same settings without fragments.
+  fragment_span   (lo, hi) seconds of trajectory a fragment covers (default (1.0, 2.0)).
   max_points      random subsample cap per scan (default None = keep all).
   world_frame     'first' (world = camera frame of scan 0, default) or 'room' (z up, floor z=0).
 
@@ -44,7 +50,9 @@ from .trajectory import DT, camera_trajectory, scanning_trajectory
 
 MODES = ("video", "loop", "sparse", "scan")
 SETTINGS = ("mode", "layout", "height", "furniture_density", "stride", "max_range", "noise_scale",
-            "ideal", "adjacent_overlap", "frame_gap", "max_points", "world_frame")
+            "ideal", "adjacent_overlap", "frame_gap", "fragment_frames", "fragment_span", "max_points",
+            "world_frame")
+FRAGMENT_VOXEL = 0.01  # m; fused fragments are averaged on this grid
 
 
 class _CoarseViews:
@@ -143,6 +151,53 @@ def _timed_walk(rng, n, K, gap):
     return np.minimum(start + np.concatenate([[0], np.cumsum(steps)]), K - 1)
 
 
+def _fragment_range(settings):
+    """(frames, span) ranges of the fragment settings, or None for single-frame scans."""
+    frames = settings.get("fragment_frames")
+    if frames is None:
+        if settings.get("fragment_span") is not None:
+            raise ValueError("fragment_span needs fragment_frames")
+        return None
+    if not (len(frames) == 2 and all(isinstance(f, int) and not isinstance(f, bool) for f in frames)
+            and 1 <= frames[0] <= frames[1] <= 100):
+        raise ValueError(f"fragment_frames must be (lo, hi) integers with 1 <= lo <= hi <= 100, got {frames}")
+    span = settings.get("fragment_span") or (1.0, 2.0)
+    if not (len(span) == 2 and 0 <= span[0] <= span[1] <= 10):
+        raise ValueError(f"fragment_span must be (lo, hi) seconds with 0 <= lo <= hi <= 10, got {span}")
+    return (int(frames[0]), int(frames[1])), (float(span[0]), float(span[1]))
+
+
+def voxel_average(pts, voxel):
+    """Mean point of each occupied ``voxel`` cell, in cell order (deterministic)."""
+    keys = np.floor(pts / voxel).astype(np.int64)
+    keys -= keys.min(axis=0)
+    dims = keys.max(axis=0) + 1
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    out = np.stack([np.bincount(inverse, weights=pts[:, d]) for d in range(3)], axis=1) / counts[:, None]
+    return out.astype(np.float32)
+
+
+def _render_fragment(scene, sensor, traj, anchor, rng, frag_rng, fragment, ideal):
+    """One scan in the camera frame of trajectory sample ``anchor``: that frame alone, or fused
+    with later frames as a fragment. The anchor frame draws from ``rng`` as a single-frame
+    scan does; the extra frames draw from ``frag_rng``."""
+    pts = sensor.render(scene, traj[anchor], rng, ideal=ideal)
+    if fragment is None:
+        return pts
+    (f_lo, f_hi), (s_lo, s_hi) = fragment
+    n = int(frag_rng.integers(f_lo, f_hi + 1))
+    span = float(frag_rng.uniform(s_lo, s_hi))
+    idx = np.unique(np.minimum(anchor + np.round(np.linspace(0.0, span, n) / DT).astype(int), len(traj) - 1))
+    inv = np.linalg.inv(traj[anchor])
+    parts = [pts.astype(np.float64)]
+    for k in idx[idx != anchor]:
+        rel = inv @ traj[k]
+        q = sensor.render(scene, traj[k], frag_rng, ideal=ideal).astype(np.float64)
+        parts.append(q @ rel[:3, :3].T + rel[:3, 3])
+    return voxel_average(np.concatenate(parts), FRAGMENT_VOXEL)
+
+
 def _select_frames(rng, mode, n, views, K, lo, hi, gap=None):
     if gap is not None and mode in ("video", "scan"):
         return _timed_walk(rng, n, K, gap)
@@ -177,6 +232,7 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     gap = settings.get("frame_gap")
     if gap is not None and not (len(gap) == 2 and 0 < gap[0] <= gap[1] <= 10):
         raise ValueError(f"frame_gap must be (lo, hi) seconds with 0 < lo <= hi <= 10, got {gap}")
+    fragment = _fragment_range(settings)
     scene = generate_scene(rng, settings.get("layout"), settings.get("height"), settings.get("furniture_density"))
     sensor = DepthSensor.random(rng, stride=settings.get("stride") or 4, max_range=settings.get("max_range"),
                                 noise_scale=settings.get("noise_scale"))
@@ -192,9 +248,10 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     poses = traj[frames]
     ideal = bool(settings.get("ideal", False))
     max_points = settings.get("max_points")
+    frag_rng = np.random.default_rng([int(seed), 0xF4A6])
     clouds = []
-    for T in poses:
-        pts = sensor.render(scene, T, rng, ideal=ideal)
+    for f in frames:
+        pts = _render_fragment(scene, sensor, traj, int(f), rng, frag_rng, fragment, ideal)
         if max_points is not None and len(pts) > max_points:
             pts = pts[np.sort(rng.choice(len(pts), int(max_points), replace=False))]
         clouds.append(pts)
@@ -205,7 +262,9 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
                 "ceiling_height": round(scene.height, 3), "frames_time_s": [round(float(f) * DT, 2) for f in frames],
                 "sensor": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in vars(sensor).items()},
                 "ideal": ideal, "max_points": max_points, "world_frame": world_frame,
-                "adjacent_overlap": [lo, hi], "frame_gap": None if gap is None else list(gap), "boxes": int(len(scene.box_center)),
+                "adjacent_overlap": [lo, hi], "frame_gap": None if gap is None else list(gap),
+                "fragment_frames": None if fragment is None else list(fragment[0]),
+                "fragment_span": None if fragment is None else list(fragment[1]), "boxes": int(len(scene.box_center)),
                 "cylinders": int(len(scene.cyl))}
     return seq
 
@@ -252,11 +311,17 @@ def source_markdown(seq):
              f"--seed {m['seed']} --scans {m['num_scans']} --mode {m['mode']}" +
              (f" --stride {m['sensor']['stride']}" if m['sensor']['stride'] != 4 else "") +
              (f" --frame-gap {m['frame_gap'][0]} {m['frame_gap'][1]}" if m['frame_gap'] else "") +
+             (f" --fragment-frames {m['fragment_frames'][0]} {m['fragment_frames'][1]}"
+              f" --fragment-span {m['fragment_span'][0]} {m['fragment_span'][1]}" if m['fragment_frames'] else "") +
              (" --ideal" if m['ideal'] else "") +
              (f" --max-points {m['max_points']}" if m['max_points'] else "") + "` (pcl_fuser).",
              "- License: same as pcl_fuser (generated data).",
-             "- Scans: simulated depth-sensor frames, points in the camera frame (x right, y down, "
-             "z forward), metres; poses.txt = camera -> world (world = " +
+             "- Scans: simulated depth-sensor frames" +
+             (f" fused into fragments ({m['fragment_frames'][0]}-{m['fragment_frames'][1]} frames over "
+              f"{m['fragment_span'][0]}-{m['fragment_span'][1]} s, {FRAGMENT_VOXEL * 100:g} cm voxel average)"
+              if m['fragment_frames'] else "") +
+             ", points in the camera frame" + (" of each fragment's first frame" if m['fragment_frames'] else "") +
+             " (x right, y down, z forward), metres; poses.txt = camera -> world (world = " +
              ("camera of scan 0" if m["world_frame"] == "first" else "room, z up, floor z = 0") + ").",
              f"- Scene: layout {m['layout']}, ceiling {m['ceiling_height']} m, {m['boxes']} boxes, "
              f"{m['cylinders']} cylinders; sampling mode {m['mode']}; frame times (s) {m['frames_time_s']}.",
@@ -276,11 +341,17 @@ def _main(argv=None):
     ap.add_argument("--max-points", type=int, help="random subsample cap per scan")
     ap.add_argument("--frame-gap", type=float, nargs=2, metavar=("LO", "HI"),
                     help="seconds between consecutive frames (video/scan) instead of overlap targets")
+    ap.add_argument("--fragment-frames", type=int, nargs=2, metavar=("LO", "HI"),
+                    help="fuse LO..HI depth frames into each scan (a 3DMatch-style fragment)")
+    ap.add_argument("--fragment-span", type=float, nargs=2, metavar=("LO", "HI"),
+                    help="seconds of trajectory each fragment covers (default 1 2)")
     ap.add_argument("--ideal", action="store_true", help="no noise or dropouts")
     ap.add_argument("--stats", action="store_true", help="print per-pair overlap (GT poses, 5 cm)")
     args = ap.parse_args(argv)
     settings = {k: v for k, v in (("mode", args.mode), ("layout", args.layout), ("stride", args.stride),
-                                  ("max_points", args.max_points), ("frame_gap", args.frame_gap)) if v is not None}
+                                  ("max_points", args.max_points), ("frame_gap", args.frame_gap),
+                                  ("fragment_frames", args.fragment_frames),
+                                  ("fragment_span", args.fragment_span)) if v is not None}
     if args.ideal:
         settings["ideal"] = True
     t0 = time.time()
