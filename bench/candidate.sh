@@ -11,9 +11,11 @@
 # candidate needs only identity,fuser-df). HELD_SEEDS (default 900000200-900000229) picks the
 # held-out sequences; FRESH_SEEDS (e.g. 900000300-900000329) adds a second held-out set, written
 # to fresh_HELD_FILE, so that a ship decision is not tuned to one set. FRESH_METHODS: its methods
-# (default HELD_METHODS).
+# (default HELD_METHODS). FRAG_SEEDS (e.g. 900000400-900000429) adds held-out fused fragments,
+# written to frag_HELD_FILE: FRAG_SCANS (default 6) scans of fuser_train.synth FRAG_ARGS (default
+# "--mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20", like 3DMatch's fragments).
 set -e
-[ $# -ge 3 ] || { sed -n 2,15p "$0"; exit 2; }
+[ $# -ge 3 ] || { sed -n 2,16p "$0"; exit 2; }
 prior=$1 surrogate=$2 out=$3 held_methods=${4:-fuser,fuser+icp,fuser-df} held_file=${5:-held.md}
 cd "$(dirname "$0")/.."
 candidate=/tmp/candidate_$(basename "$prior" .safetensors)   # the model column of the held-out table
@@ -30,6 +32,13 @@ if [ -n "$FRESH_SEEDS" ]; then
     --methods "${FRESH_METHODS:-$held_methods}" --seeds "$FRESH_SEEDS" --threads 2 --out "$out/fresh_$held_file"
   date
 fi
+if [ -n "$FRAG_SEEDS" ]; then
+  /usr/bin/python3 bench/heldout.py --build build-foundation/bin --work /tmp/held --models "models,$candidate" \
+    --methods "${FRESH_METHODS:-$held_methods}" --seeds "$FRAG_SEEDS" --scans "${FRAG_SCANS:-6}" \
+    --synth-args "${FRAG_ARGS:---mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20}" --threads 2 \
+    --out "$out/frag_$held_file"
+  date
+fi
 bench/run --models "$candidate" --build build-foundation/bin --methods "${CANDIDATE_METHODS:-identity,fuser,fuser+icp,fuser-df}" \
   --datasets "${CANDIDATE_DATASETS:-3dmatch_redkitchen_frag6,3dmatch_toolbox_rgbd_clip10,rgbd_every2,synth_10}" --scaling none \
   --threads 2 --out "$out/pair"
@@ -38,4 +47,5 @@ date
 rm -rf "$out/pair/tmp" "$out/pair/eval" "$out/pair/plots" "$candidate"
 cat "$out/$held_file"
 [ -z "$FRESH_SEEDS" ] || cat "$out/fresh_$held_file"
+[ -z "$FRAG_SEEDS" ] || cat "$out/frag_$held_file"
 cat "$out/pair/table.md"

@@ -2,20 +2,24 @@
 """Held-out synthetic sequences: the FUSER methods of one or more model folders, side by side.
 
     bench/heldout.py --models DIR[,DIR...] [--methods fuser,fuser+icp,fuser-df]
-                     [--seeds 900000200-900000209] [--scans 8] [--build DIR] [--threads N] [--out FILE]
+                     [--seeds 900000200-900000209] [--scans 8] [--synth-args "ARGS"] [--build DIR]
+                     [--threads N] [--out FILE]
 
 Each DIR holds fuser_small_prior.safetensors and, for fuser-df, fuser_small_surrogate.safetensors
 (the shipped surrogate when it has none); `models` is the shipped pair. The sequences are
 fuser_train.synth --seed S --scans N (never seen in training, which uses seeds < 10^6), generated
-once under --work. Every run is fuser_align, scored by fuser_eval; the table gives, per model and
+once under --work; --synth-args adds generator options (e.g. "--mode scan --frame-gap 1.0 2.5
+--fragment-frames 8 20" for fused fragments like 3DMatch's). Every run is fuser_align, scored by fuser_eval; the table gives, per model and
 method, the mean over sequences of RR, median RE and TE, RE < 3 deg and TE < 0.05 m (all pairs),
 with the identity baseline. This is how a candidate prior is compared with the shipped one before
 the real-data benchmark (bench/run --models DIR). Classical methods (e.g. classical-sparse) may be
 listed too, as a baseline on the same sequences; they ignore the model folder.
 """
 import argparse
+import hashlib
 import json
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -55,11 +59,13 @@ def models_of(folder):
     return meth.Models(prior, surrogate, True, os.path.relpath(folder))
 
 
-def sequence_folder(work, seed, scans, python):
-    folder = os.path.join(work, f"seed{seed}_n{scans}")
+def sequence_folder(work, seed, scans, python, synth_args=()):
+    """The generated sequence (cached under ``work``; generator options give their own folder)."""
+    tag = "_" + hashlib.sha1(" ".join(synth_args).encode()).hexdigest()[:8] if synth_args else ""
+    folder = os.path.join(work, f"seed{seed}_n{scans}{tag}")
     if not os.path.isfile(os.path.join(folder, "poses.txt")):
         _run_python(python, REPO, ["-m", "fuser_train.synth", "--seed", str(seed), "--scans", str(scans),
-                                   "--out", folder])
+                                   *synth_args, "--out", folder])
     return folder
 
 
@@ -86,6 +92,7 @@ def main():
     ap.add_argument("--methods", default="fuser,fuser+icp,fuser-df")
     ap.add_argument("--seeds", default="900000200-900000209")
     ap.add_argument("--scans", type=int, default=8)
+    ap.add_argument("--synth-args", default="", help="more fuser_train.synth options, one string")
     ap.add_argument("--build", default=os.path.join(REPO, "build", "bin"), help="folder with fuser_align, fuser_eval")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--work", default=os.path.join(tempfile.gettempdir(), "pcl_fuser_heldout"))
@@ -101,7 +108,10 @@ def main():
             raise SystemExit(f"heldout.py: {a.build} has no {tool} (build the project, or pass --build)")
     model_sets = [models_of(d) for d in a.models.split(",") if d]
     seeds = parse_seeds(a.seeds)
-    folders = [sequence_folder(a.work, s, a.scans, a.python) for s in seeds]
+    synth_args = shlex.split(a.synth_args)
+    if any(x in ("--seed", "--scans", "--out") for x in synth_args):
+        raise SystemExit("heldout.py: --synth-args may not set --seed, --scans or --out (heldout.py sets them)")
+    folders = [sequence_folder(a.work, s, a.scans, a.python, synth_args) for s in seeds]
 
     per_seq = {"identity": []}
     with tempfile.TemporaryDirectory() as tmp:
@@ -121,7 +131,8 @@ def main():
                     per_seq.setdefault(row_key(models.label, m), []).append(row)
             print(f"heldout.py: sequence {k + 1}/{len(folders)} done", file=sys.stderr)
 
-    head = (f"Held-out synthetic sequences: fuser_train.synth --seed {a.seeds} --scans {a.scans} "
+    head = (f"Held-out synthetic sequences: fuser_train.synth --seed {a.seeds} --scans {a.scans}"
+            f"{' ' + ' '.join(synth_args) if synth_args else ''} "
             f"({len(folders)} sequences, all pairs); mean over sequences, fuser_align --threads {a.threads}.")
     lines = [head, "", "| model | method | RR % | median RE (deg) | median TE (m) | RE<3deg % | TE<0.05m % | ICP pairs |",
              "|---|---|---|---|---|---|---|---|"]

@@ -74,6 +74,24 @@ def test_heldout_compares_model_folders(tmp_path):
     assert bad.returncode != 0 and "fuser_small_prior.safetensors" in bad.stderr
 
 
+def test_heldout_generator_options_get_their_own_sequences(tmp_path):
+    """--synth-args: fused-fragment sequences in a folder of their own (not the cached single-frame
+    sequence of the same seed), named in the table's heading; the seed and size stay heldout.py's."""
+    out, work = tmp_path / "frag.md", tmp_path / "work"
+    cmd = ["/usr/bin/python3", str(ROOT / "bench" / "heldout.py"), "--build", str(BIN), "--seeds", "900000400",
+           "--scans", "2", "--methods", "fuser", "--work", str(work), "--models", str(ROOT / "models")]
+    frag = "--mode scan --frame-gap 1.0 1.5 --fragment-frames 3 4 --max-points 4000"
+    r = subprocess.run(cmd + ["--synth-args", frag, "--out", str(out)], stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert frag in out.read_text().splitlines()[0]
+    (folder,) = work.iterdir()
+    assert folder.name.startswith("seed900000400_n2_")
+    assert "fused into fragments (3-4 frames" in (folder / "SOURCE.md").read_text()
+    bad = subprocess.run(cmd + ["--synth-args", "--seed 3"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert bad.returncode != 0 and "--synth-args may not set --seed" in bad.stderr
+
+
 def test_icp_gaps_leaves_every_fourth_pose_out(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(ROOT / "bench"))
     monkeypatch.syspath_prepend(str(ROOT / "training"))
