@@ -11,6 +11,9 @@ Names:
   synthvideo_<N>  the same generator in video mode (a smooth hand-held RGB-D path, adjacent
                   frames overlapping like clip10's raw frames), seed BENCH_SEED_BASE + 10^6 + N:
                   the long frame-rate sequences (60+ scans) that the 50 real raw frames cannot give;
+  synthfrag_<N>   N fused fragments of a slow scanning clip, like 3DMatch's (fuser_train.synth
+                  --mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20: each scan 8-20 depth
+                  frames over 1-2 s), seed BENCH_SEED_BASE + 4 * 10^6 + N;
   lidar_<N>       N keyframes of a 32-beam spinning LiDAR driving down a synthetic street
                   (fuser_train.lidar, 1.5-4 m apart), seed BENCH_SEED_BASE + 2 * 10^6 + N;
   lidarloop_<N>   the same, out and back in the other lane (loop closures), seed + 3 * 10^6.
@@ -23,6 +26,9 @@ from dataclasses import dataclass
 
 BENCH_SEED_BASE = 900_000_000
 VIDEO_SEED_OFFSET = 1_000_000
+# synth<variant>_<N>: seed offset and generator options
+SYNTH_VARIANTS = {"": (0, []), "video": (VIDEO_SEED_OFFSET, ["--mode", "video"]),
+                  "frag": (4_000_000, ["--mode", "scan", "--frame-gap", "1.0", "2.5", "--fragment-frames", "8", "20"])}
 LIDAR_SEED_OFFSET = {"lidar": 2_000_000, "lidarloop": 3_000_000}
 REAL_SETS = ("3dmatch_redkitchen_frag6", "3dmatch_toolbox_rgbd_clip10", "stanford_bunny")
 RGBD_FRAMES = range(8, 58)  # the 50 raw frames of the clip
@@ -77,12 +83,12 @@ def prepare(name, shared_data, work_dir, repo_root, python="/usr/bin/python3"):
                     "- Names: scan_XXX in frame order; poses.txt = camera -> world from frame-*.pose.txt.\\n')")
             _run_python(python, repo_root, ["-c", code, raw, ",".join(map(str, frames)), folder, name])
         return Dataset(name, "rgbd", folder, len(frames), f"3DMatch toolbox RGB-D frames {frames[0]}..{frames[-1]} every {k}")
-    m = re.fullmatch(r"synth(video)?_(\d+)", name)
+    m = re.fullmatch(r"synth(video|frag)?_(\d+)", name)
     if m:
         n = int(m.group(2))
-        seed = synth_seed(n) + (VIDEO_SEED_OFFSET if m.group(1) else 0)
+        offset, options = SYNTH_VARIANTS[m.group(1) or ""]
         return _generated(name, n, python, repo_root, work_dir, "fuser_train.synth",
-                          ["--seed", str(seed), "--scans", str(n), *(["--mode", "video"] if m.group(1) else [])])
+                          ["--seed", str(synth_seed(n) + offset), "--scans", str(n), *options])
     m = re.fullmatch(r"(lidar|lidarloop)_(\d+)", name)
     if m:
         n = int(m.group(2))
@@ -90,7 +96,7 @@ def prepare(name, shared_data, work_dir, repo_root, python="/usr/bin/python3"):
                           ["--seed", str(synth_seed(n) + LIDAR_SEED_OFFSET[m.group(1)]), "--scans", str(n),
                            "--mode", "loop" if m.group(1) == "lidarloop" else "drive"])
     raise ValueError(f"unknown dataset '{name}' (known: {', '.join(REAL_SETS)}, rgbd_every<K>, synth_<N>, "
-                     "synthvideo_<N>, lidar_<N>, lidarloop_<N>)")
+                     "synthvideo_<N>, synthfrag_<N>, lidar_<N>, lidarloop_<N>)")
 
 
 def _generated(name, n, python, repo_root, work_dir, module, args):

@@ -140,3 +140,17 @@ def test_heldout_paired_differences_and_refusals(tmp_path):
     assert missing.returncode != 0 and "other | fuser" in missing.stderr
     other_seeds = run(a, "models", "cand", "--candidate-table", c)
     assert other_seeds.returncode != 0 and "seeds" in other_seeds.stderr
+
+
+def test_synthetic_dataset_variants(tmp_path, monkeypatch):
+    """bench/run's synth_<N> / synthvideo_<N> / synthfrag_<N>: each its own seed and generator options."""
+    monkeypatch.syspath_prepend(str(ROOT / "bench"))
+    from benchlib import datasets
+    made = {name: datasets.prepare(name, str(tmp_path / "none"), str(tmp_path), str(ROOT))
+            for name in ("synthvideo_2", "synthfrag_2")}
+    assert made["synthfrag_2"].note.startswith("fuser_train.synth --seed 904000002 --scans 2 --mode scan")
+    source = (Path(made["synthfrag_2"].path) / "SOURCE.md").read_text()
+    assert "fused into fragments (8-20 frames" in source
+    assert "--mode video" in made["synthvideo_2"].note and "fragment" not in made["synthvideo_2"].note
+    with pytest.raises(ValueError, match="synthfrag_<N>"):
+        datasets.prepare("synthfragment_2", str(tmp_path / "none"), str(tmp_path), str(ROOT))
