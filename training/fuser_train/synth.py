@@ -46,6 +46,7 @@ import numpy as np
 from .data import Sequence, save_folder
 from .scene import generate_scene
 from .sensor import DepthSensor
+from .sparse import voxelize
 from .trajectory import DT, camera_trajectory, scanning_trajectory
 
 MODES = ("video", "loop", "sparse", "scan")
@@ -167,17 +168,6 @@ def _fragment_range(settings):
     return (int(frames[0]), int(frames[1])), (float(span[0]), float(span[1]))
 
 
-def voxel_average(pts, voxel):
-    """Mean point of each occupied ``voxel`` cell, in cell order (deterministic)."""
-    keys = np.floor(pts / voxel).astype(np.int64)
-    keys -= keys.min(axis=0)
-    dims = keys.max(axis=0) + 1
-    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
-    _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
-    out = np.stack([np.bincount(inverse, weights=pts[:, d]) for d in range(3)], axis=1) / counts[:, None]
-    return out.astype(np.float32)
-
-
 def _render_fragment(scene, sensor, traj, anchor, rng, frag_rng, fragment, ideal):
     """One scan in the camera frame of trajectory sample ``anchor``: that frame alone, or fused
     with later frames as a fragment. The anchor frame draws from ``rng`` as a single-frame
@@ -195,7 +185,7 @@ def _render_fragment(scene, sensor, traj, anchor, rng, frag_rng, fragment, ideal
         rel = inv @ traj[k]
         q = sensor.render(scene, traj[k], frag_rng, ideal=ideal).astype(np.float64)
         parts.append(q @ rel[:3, :3].T + rel[:3, 3])
-    return voxel_average(np.concatenate(parts), FRAGMENT_VOXEL)
+    return voxelize(np.concatenate(parts), FRAGMENT_VOXEL)[1][:, 1:].copy()  # the voxels' mean points
 
 
 def _select_frames(rng, mode, n, views, K, lo, hi, gap=None):
