@@ -24,21 +24,17 @@ cp "$prior" "$candidate/fuser_small_prior.safetensors"
 cp "$surrogate" "$candidate/fuser_small_surrogate.safetensors"
 mkdir -p "$out"
 date
-/usr/bin/python3 bench/heldout.py --build build-foundation/bin --work /tmp/held --models "models,$candidate" \
-  --methods "$held_methods" --seeds "${HELD_SEEDS:-900000200-900000229}" --threads 2 --out "$out/$held_file"
-date
-if [ -n "$FRESH_SEEDS" ]; then
+heldout() {  # heldout OUT_FILE METHODS SEEDS [more heldout.py options]: both model folders on one set
+  local file=$1 methods=$2 seeds=$3
+  shift 3
   /usr/bin/python3 bench/heldout.py --build build-foundation/bin --work /tmp/held --models "models,$candidate" \
-    --methods "${FRESH_METHODS:-$held_methods}" --seeds "$FRESH_SEEDS" --threads 2 --out "$out/fresh_$held_file"
+    --methods "$methods" --seeds "$seeds" --threads 2 --out "$out/$file" "$@"
   date
-fi
-if [ -n "$FRAG_SEEDS" ]; then
-  /usr/bin/python3 bench/heldout.py --build build-foundation/bin --work /tmp/held --models "models,$candidate" \
-    --methods "${FRESH_METHODS:-$held_methods}" --seeds "$FRAG_SEEDS" --scans "${FRAG_SCANS:-6}" \
-    --synth-args "${FRAG_ARGS:---mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20}" --threads 2 \
-    --out "$out/frag_$held_file"
-  date
-fi
+}
+heldout "$held_file" "$held_methods" "${HELD_SEEDS:-900000200-900000229}"
+[ -z "$FRESH_SEEDS" ] || heldout "fresh_$held_file" "${FRESH_METHODS:-$held_methods}" "$FRESH_SEEDS"
+[ -z "$FRAG_SEEDS" ] || heldout "frag_$held_file" "${FRESH_METHODS:-$held_methods}" "$FRAG_SEEDS" \
+  --scans "${FRAG_SCANS:-6}" --synth-args "${FRAG_ARGS:---mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20}"
 bench/run --models "$candidate" --build build-foundation/bin --methods "${CANDIDATE_METHODS:-identity,fuser,fuser+icp,fuser-df}" \
   --datasets "${CANDIDATE_DATASETS:-3dmatch_redkitchen_frag6,3dmatch_toolbox_rgbd_clip10,rgbd_every2,synth_10}" --scaling none \
   --threads 2 --out "$out/pair"
