@@ -1,4 +1,5 @@
 """safetensors I/O and checkpoint -> model-file export round trip."""
+import dataclasses
 import json
 import struct
 import subprocess
@@ -94,3 +95,36 @@ def test_export_cli_from_checkpoint(tmp_path):
     assert r.returncode == 0, r.stderr
     tensors, meta = load_file(str(out))
     assert meta["fuser_role"] == "prior" and all(v.dtype == np.float16 for v in tensors.values())
+
+
+def test_average_of_model_files_is_the_mean_of_their_weights(tmp_path):
+    from fuser_train.average import average_models
+    a = _trained_like_model()
+    b = _trained_like_model()
+    with torch.no_grad():
+        for p in b.parameters():
+            p.add_(1.0)
+    pa, pb = str(tmp_path / "a.safetensors"), str(tmp_path / "b.safetensors")
+    save_model(a, pa, role="surrogate")
+    save_model(b, pb, role="surrogate")
+    mean, role = average_models([pa, pb])
+    assert role == "surrogate"
+    got, sa, sb = mean.state_dict(), a.state_dict(), b.state_dict()
+    for k in sa:
+        if not k.endswith("num_batches_tracked"):
+            torch.testing.assert_close(got[k], (sa[k] + sb[k]) / 2, rtol=0, atol=1e-6)
+    out = tmp_path / "mean.safetensors"
+    r = subprocess.run([sys.executable, "-m", "fuser_train.average", "--out", str(out), "--f16", pa, pb], cwd=REPO,
+                       env={"PYTHONPATH": str(REPO / "training")}, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    tensors, meta = load_file(str(out))
+    assert meta["fuser_role"] == "surrogate" and tensors["token_proj.weight"].dtype == np.float16
+    # Files of another role or config are refused, by name.
+    save_model(a, pb, role="prior")
+    with pytest.raises(ValueError, match="role"):
+        average_models([pa, pb])
+    save_model(Fuser(dataclasses.replace(ModelConfig.tiny(), voxel=0.1)), pb, role="surrogate")
+    with pytest.raises(ValueError, match="config"):
+        average_models([pa, pb])
+    with pytest.raises(ValueError, match="at least two"):
+        average_models([pa])
