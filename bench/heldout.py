@@ -3,13 +3,14 @@
 
     bench/heldout.py --models DIR[,DIR...] [--methods fuser,fuser+icp,fuser-df]
                      [--seeds 900000200-900000209] [--scans 8] [--synth-args "ARGS"] [--build DIR]
-                     [--threads N] [--out FILE]
+                     [--threads N] [--align-args "ARGS"] [--out FILE]
 
 Each DIR holds fuser_small_prior.safetensors and, for fuser-df, fuser_small_surrogate.safetensors
 (the shipped surrogate when it has none); `models` is the shipped pair. The sequences are
 fuser_train.synth --seed S --scans N (never seen in training, which uses seeds < 10^6), generated
 once under --work; --synth-args adds generator options (e.g. "--mode scan --frame-gap 1.0 2.5
---fragment-frames 8 20" for fused fragments like 3DMatch's). Every run is fuser_align, scored by fuser_eval; the table gives, per model and
+--fragment-frames 8 20" for fused fragments like 3DMatch's); --align-args adds fuser_align options
+to every run (e.g. "--steps 3" to compare FUSER-DF step counts). Every run is fuser_align, scored by fuser_eval; the table gives, per model and
 method, the mean over sequences of RR, median RE and TE, RE < 3 deg and TE < 0.05 m (all pairs),
 with the identity baseline. This is how a candidate prior is compared with the shipped one before
 the real-data benchmark (bench/run --models DIR). Classical methods (e.g. classical-sparse) may be
@@ -93,6 +94,7 @@ def main():
     ap.add_argument("--seeds", default="900000200-900000209")
     ap.add_argument("--scans", type=int, default=8)
     ap.add_argument("--synth-args", default="", help="more fuser_train.synth options, one string")
+    ap.add_argument("--align-args", default="", help="more fuser_align options for every run, one string")
     ap.add_argument("--build", default=os.path.join(REPO, "build", "bin"), help="folder with fuser_align, fuser_eval")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--work", default=os.path.join(tempfile.gettempdir(), "pcl_fuser_heldout"))
@@ -111,6 +113,10 @@ def main():
     synth_args = shlex.split(a.synth_args)
     if any(x in ("--seed", "--scans", "--out") for x in synth_args):
         raise SystemExit("heldout.py: --synth-args may not set --seed, --scans or --out (heldout.py sets them)")
+    align_args = shlex.split(a.align_args)
+    taken = ("--method", "--threads", "--out", "--model", "--surrogate", "--init")
+    if any(x in taken for x in align_args):
+        raise SystemExit(f"heldout.py: --align-args may not set {', '.join(taken)} (heldout.py sets them)")
     folders = [sequence_folder(a.work, s, a.scans, a.python, synth_args) for s in seeds]
 
     per_seq = {"identity": []}
@@ -122,7 +128,9 @@ def main():
             for models in model_sets:
                 for m in methods:
                     ctx = {"bin_dir": a.build, "threads": a.threads, "models": models}
-                    r = subprocess.run(meth.command(m, folder, pred, ctx), stdout=subprocess.PIPE,
+                    cmd = meth.command(m, folder, pred, ctx)
+                    cmd = cmd[:-1] + align_args + cmd[-1:]  # the data folder stays last
+                    r = subprocess.run(cmd, stdout=subprocess.PIPE,
                                        stderr=subprocess.PIPE, text=True)
                     if r.returncode != 0:
                         raise SystemExit(f"heldout.py: {m} on {folder} failed: {r.stderr.strip()}")
@@ -133,7 +141,8 @@ def main():
 
     head = (f"Held-out synthetic sequences: fuser_train.synth --seed {a.seeds} --scans {a.scans}"
             f"{' ' + ' '.join(synth_args) if synth_args else ''} "
-            f"({len(folders)} sequences, all pairs); mean over sequences, fuser_align --threads {a.threads}.")
+            f"({len(folders)} sequences, all pairs); mean over sequences, fuser_align --threads {a.threads}"
+            f"{' ' + ' '.join(align_args) if align_args else ''}.")
     lines = [head, "", "| model | method | RR % | median RE (deg) | median TE (m) | RE<3deg % | TE<0.05m % | ICP pairs |",
              "|---|---|---|---|---|---|---|---|"]
     notes = []

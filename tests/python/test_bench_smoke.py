@@ -74,6 +74,7 @@ def test_heldout_compares_model_folders(tmp_path):
     assert bad.returncode != 0 and "fuser_small_prior.safetensors" in bad.stderr
 
 
+@pytest.mark.skipif(not all((BIN / t).is_file() for t in NEEDED), reason=f"needs {', '.join(NEEDED)} in {BIN}")
 def test_heldout_generator_options_get_their_own_sequences(tmp_path):
     """--synth-args: fused-fragment sequences in a folder of their own (not the cached single-frame
     sequence of the same seed), named in the table's heading; the seed and size stay heldout.py's."""
@@ -90,6 +91,24 @@ def test_heldout_generator_options_get_their_own_sequences(tmp_path):
     assert "fused into fragments (3-4 frames" in (folder / "SOURCE.md").read_text()
     bad = subprocess.run(cmd + ["--synth-args", "--seed 3"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert bad.returncode != 0 and "--synth-args may not set --seed" in bad.stderr
+
+
+@pytest.mark.skipif(not all((BIN / t).is_file() for t in NEEDED), reason=f"needs {', '.join(NEEDED)} in {BIN}")
+def test_heldout_align_args_reach_every_run(tmp_path):
+    """--align-args: passed to fuser_align (an out-of-range step count fails there, by name), named
+    in the table's heading; options heldout.py sets itself are refused."""
+    out = tmp_path / "steps.md"
+    cmd = ["/usr/bin/python3", str(ROOT / "bench" / "heldout.py"), "--build", str(BIN), "--seeds", "900000200",
+           "--scans", "2", "--methods", "fuser-df", "--work", str(tmp_path / "work"), "--models", str(ROOT / "models")]
+    r = subprocess.run(cmd + ["--align-args", "--steps 2", "--out", str(out)], stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert out.read_text().splitlines()[0].endswith("--threads 1 --steps 2.")
+    bad = subprocess.run(cmd + ["--align-args", "--steps 0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert bad.returncode != 0 and "diffusion steps must be in 1..1000, got 0" in bad.stderr
+    taken = subprocess.run(cmd + ["--align-args", "--model x.safetensors"], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    assert taken.returncode != 0 and "--align-args may not set" in taken.stderr
 
 
 def test_icp_gaps_leaves_every_fourth_pose_out(tmp_path, monkeypatch):
