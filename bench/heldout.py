@@ -10,11 +10,12 @@ Each DIR holds fuser_small_prior.safetensors and, for fuser-df, fuser_small_surr
 fuser_train.synth --seed S --scans N (never seen in training, which uses seeds < 10^6), generated
 once under --work; --synth-args adds generator options (e.g. "--mode scan --frame-gap 1.0 2.5
 --fragment-frames 8 20" for fused fragments like 3DMatch's); --align-args adds fuser_align options
-to every run (e.g. "--steps 3" to compare FUSER-DF step counts). Every run is fuser_align, scored
-by fuser_eval; the table gives, per model and method, the mean over sequences of RR, median RE
-and TE, RE < 3 deg and TE < 0.05 m (all pairs), with the identity baseline. This is how a candidate prior is compared with the shipped one before
-the real-data benchmark (bench/run --models DIR). Classical methods (e.g. classical-sparse) may be
-listed too, as a baseline on the same sequences; they ignore the model folder.
+to every run (e.g. "--steps 3" to compare FUSER-DF step counts). Every run is fuser_align, scored by
+fuser_eval; the table gives, per model and method, the mean over sequences of RR, median RE and TE,
+RE < 3 deg and TE < 0.05 m (all pairs), with the identity baseline. This is how a candidate prior is
+compared with the shipped one before the real-data benchmark (bench/run --models DIR). Classical
+methods (e.g. classical-sparse) may be listed too, as a baseline on the same sequences; they ignore
+the model folder.
 """
 import argparse
 import hashlib
