@@ -71,6 +71,14 @@ def sequence_folder(work, seed, scans, python, synth_args=()):
     return folder
 
 
+def passed_on(flag, text, taken):
+    """The options in ``text`` for another tool, refused where they set one heldout.py sets itself."""
+    args = shlex.split(text)
+    if any(x.split("=")[0] in taken for x in args):
+        raise SystemExit(f"heldout.py: {flag} may not set {', '.join(taken)} (heldout.py sets them)")
+    return args
+
+
 def scores(ev):
     a = ev["all"]
     return {"RR": a["rr"], "RE": a["median_re_deg"], "TE": a["median_te_m"],
@@ -111,13 +119,9 @@ def main():
             raise SystemExit(f"heldout.py: {a.build} has no {tool} (build the project, or pass --build)")
     model_sets = [models_of(d) for d in a.models.split(",") if d]
     seeds = parse_seeds(a.seeds)
-    synth_args = shlex.split(a.synth_args)
-    if any(x in ("--seed", "--scans", "--out") for x in synth_args):
-        raise SystemExit("heldout.py: --synth-args may not set --seed, --scans or --out (heldout.py sets them)")
-    align_args = shlex.split(a.align_args)
-    taken = ("--method", "--threads", "--out", "--model", "--surrogate", "--init")
-    if any(x.split("=")[0] in taken for x in align_args):
-        raise SystemExit(f"heldout.py: --align-args may not set {', '.join(taken)} (heldout.py sets them)")
+    synth_args = passed_on("--synth-args", a.synth_args, ("--seed", "--scans", "--out"))
+    align_args = passed_on("--align-args", a.align_args,
+                           ("--method", "--threads", "--out", "--model", "--surrogate", "--init"))
     folders = [sequence_folder(a.work, s, a.scans, a.python, synth_args) for s in seeds]
 
     per_seq = {"identity": []}

@@ -11,9 +11,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 BIN = Path(os.environ.get("PCL_FUSER_BIN_DIR", ROOT / "build" / "bin"))
 NEEDED = ("fuser_align", "fuser_eval", "fuser_random_weights")
+needs_tools = pytest.mark.skipif(not all((BIN / t).is_file() for t in NEEDED), reason=f"needs {', '.join(NEEDED)} in {BIN}")
 
 
-@pytest.mark.skipif(not all((BIN / t).is_file() for t in NEEDED), reason=f"needs {', '.join(NEEDED)} in {BIN}")
+@needs_tools
 def test_bench_quick_smoke(tmp_path):
     out = tmp_path / "results"
     no_models = tmp_path / "no_models"  # forces random tiny weights even when trained models are shipped
@@ -50,7 +51,7 @@ def test_bench_quick_smoke(tmp_path):
     assert f"| identity | 0 | {ident['metrics']['all']['rotation_ecdf_deg']['3']:.1f} |" in report
 
 
-@pytest.mark.skipif(not all((BIN / t).is_file() for t in NEEDED), reason=f"needs {', '.join(NEEDED)} in {BIN}")
+@needs_tools
 def test_heldout_compares_model_folders(tmp_path):
     """bench/heldout.py on one 3-scan held-out sequence: the shipped models and a folder of random
     tiny weights, side by side; a folder without a prior is refused by name."""
@@ -74,7 +75,7 @@ def test_heldout_compares_model_folders(tmp_path):
     assert bad.returncode != 0 and "fuser_small_prior.safetensors" in bad.stderr
 
 
-@pytest.mark.skipif(not all((BIN / t).is_file() for t in NEEDED), reason=f"needs {', '.join(NEEDED)} in {BIN}")
+@needs_tools
 def test_heldout_generator_options_get_their_own_sequences(tmp_path):
     """--synth-args: fused-fragment sequences in a folder of their own (not the cached single-frame
     sequence of the same seed), named in the table's heading; the seed and size stay heldout.py's."""
@@ -93,7 +94,7 @@ def test_heldout_generator_options_get_their_own_sequences(tmp_path):
     assert bad.returncode != 0 and "--synth-args may not set --seed" in bad.stderr
 
 
-@pytest.mark.skipif(not all((BIN / t).is_file() for t in NEEDED), reason=f"needs {', '.join(NEEDED)} in {BIN}")
+@needs_tools
 def test_heldout_align_args_reach_every_run(tmp_path):
     """--align-args: passed to fuser_align (an out-of-range step count fails there, by name), named
     in the table's heading; options heldout.py sets itself are refused."""
