@@ -2,9 +2,11 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <functional>
 #include <map>
 #include <memory>
+#include <set>
 #include <sstream>
 
 #include "pcl_fuser/classical/classical_pipeline.hpp"
@@ -316,6 +318,74 @@ std::map<int, const PairResult*> fallback_placements(const std::vector<PairResul
   return out;
 }
 
+/// The FPFH-preprocessed scans `members` at their poses, merged into one scan in the common frame
+/// (points, normals, features, search trees): the tied scans as one target, or a component of
+/// untied scans as one rigid block.
+ScanFeatures merged_block(const std::vector<ScanFeatures>& scans, const PoseList& poses, const std::vector<int>& members) {
+  ScanFeatures out;
+  out.points = std::make_shared<CloudN>();
+  out.features = std::make_shared<FeatureCloud>();
+  // One point per voxel: where scans overlap, their points would be near-duplicates with
+  // near-identical features, and mutual feature matching would pair nothing.
+  std::set<std::array<std::int64_t, 3>> taken;
+  for (int w : members) {
+    const Eigen::Matrix3f R = poses[w].topLeftCorner<3, 3>().cast<float>();
+    const Eigen::Vector3f t = poses[w].topRightCorner<3, 1>().cast<float>();
+    out.voxel = scans[w].voxel;
+    for (std::size_t k = 0; k < scans[w].points->size(); ++k) {
+      const auto& p = (*scans[w].points)[k];
+      PointN q;
+      q.getVector3fMap() = R * p.getVector3fMap() + t;
+      q.getNormalVector3fMap() = R * p.getNormalVector3fMap();
+      const Eigen::Vector3d cell = (q.getVector3fMap().cast<double>() / out.voxel).array().floor();
+      if (!taken.insert({std::int64_t(cell.x()), std::int64_t(cell.y()), std::int64_t(cell.z())}).second) continue;
+      out.points->push_back(q);
+      out.features->push_back((*scans[w].features)[k]);
+    }
+  }
+  out.tree = std::make_shared<KdTree<PointN>>(*out.points, 3, [](const PointN& p, float* o) {
+    o[0] = p.x;
+    o[1] = p.y;
+    o[2] = p.z;
+  });
+  out.feature_tree = std::make_shared<KdTree<Feature>>(*out.features, 33, [](const Feature& f, float* o) {
+    std::copy(f.histogram, f.histogram + 33, o);
+  });
+  return out;
+}
+
+/// The motion of a component of several untied scans, as one rigid block. Placed by one pairwise
+/// RANSAC edge into one of its scans, a block went wrong two ways: the edge's few-degree error
+/// swings the far end of the block by decimetres (a 10-scan block turned 2.5 deg put its last scan
+/// 0.23 into a tied scan's free space, so the right placement was refused), and the edges of one
+/// moved scan against neighbouring tied scans agree on the same wrong turn of a room corner. So
+/// each candidate motion (the block's own FPFH + RANSAC against all tied scans first, then the
+/// pairwise edges by score; at most `max_candidates` distinct ones) is refined by point-to-plane
+/// ICP of the whole block against all tied scans, and of those that `contradictions` finds
+/// nothing against, the one under which most block points meet a tied scan wins. False if none.
+bool verify_block_motion(const ScanFeatures& tied, const ScanFeatures& block, const std::vector<Pose>& candidates,
+                         const std::function<int(const Pose&)>& contradictions, double voxel, int max_candidates, Pose& best) {
+  std::vector<Pose> distinct;
+  for (const Pose& G : candidates) {
+    bool seen = false;
+    for (const Pose& D : distinct)
+      seen = seen || (se3::rotation_error_deg(G.topLeftCorner<3, 3>(), D.topLeftCorner<3, 3>()) < 5.0 &&
+                      (G.topRightCorner<3, 1>() - D.topRightCorner<3, 1>()).norm() < 10.0 * voxel);
+    if (!seen) distinct.push_back(G);
+    if (static_cast<int>(distinct.size()) >= max_candidates) break;
+  }
+  IcpOptions io;
+  io.stages = {{12.0 * voxel, 8}, {6.0 * voxel, 4}, {3.0 * voxel, 2}, {1.5 * voxel, 2}};
+  double best_overlap = -1.0;
+  for (const Pose& G : distinct) {
+    const IcpResult ir = icp_point_to_plane(tied, block, G, io);
+    if (!ir.valid || contradictions(ir.T) > 0) continue;
+    const double overlap = overlap_fitness(tied, block, ir.T, 1.5 * voxel, PairwiseOptions().fitness_normal_cos);
+    if (overlap > best_overlap) best_overlap = overlap, best = ir.T;
+  }
+  return best_overlap >= 0.0;
+}
+
 /// Scans `r` left untied to the reference by any ICP edge: the layout put them in the wrong
 /// place, or had no pose for them (invalid: method icp with unknown initial poses). Registers each
 /// against its most likely partners among the tied scans with FPFH + RANSAC (no prior), moves
@@ -344,6 +414,10 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
     else
       std::stable_sort(partners.begin(), partners.end(), [&](int a, int b) { return std::abs(a - u) < std::abs(b - u); });
     if (static_cast<int>(partners.size()) > options.fallback_candidates) partners.resize(options.fallback_candidates);
+    if (n >= kSequenceEdgesFromScans && is_valid_pose(r.poses[u]))
+      for (int v : {u - 2, u - 1, u + 1, u + 2})
+        if (v >= 0 && v < n && ok[v] && std::find(partners.begin(), partners.end(), v) == partners.end())
+          partners.push_back(v);
     for (int v : partners) candidates.emplace_back(v, u);
   }
   if (candidates.empty()) return r;
@@ -376,32 +450,85 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
       }
       return true;
     };
+  // Components of two or more placed scans move as one verified block (verify_block_motion);
+  // single scans by fallback_placements' vote.
+  std::map<int, std::vector<int>> blocks;  // component -> its placed untied scans
+  for (int w = 0; w < n; ++w)
+    if (!ok[w] && is_valid_pose(r.poses[w])) blocks[label[w]].push_back(w);
+  for (auto it = blocks.begin(); it != blocks.end();) it = it->second.size() < 2 ? blocks.erase(it) : std::next(it);
+  std::vector<PairResult> single_results;
+  for (const auto& p : results)
+    if (!blocks.count(label[p.j]) || !is_valid_pose(r.poses[p.j])) single_results.push_back(p);
   const std::map<int, const PairResult*> best = fallback_placements(
-      results, r.poses, label, options.fallback_min_score, 10.0 * pre.voxel, RefineOptions().max_rotation_change_deg,
-      allowed, guessed);
+      single_results, r.poses, label, options.fallback_min_score, 10.0 * pre.voxel,
+      RefineOptions().max_rotation_change_deg, allowed, guessed);
+  std::map<int, Pose> block_motion;
+  std::ostringstream unplaced_blocks;
+  if (!blocks.empty()) {
+    std::vector<int> tied_scans;
+    for (int v = 0; v < n; ++v)
+      if (ok[v]) tied_scans.push_back(v);
+    for (int w = 0; w < n; ++w)  // the tied scans and the blocks are matched as wholes
+      if ((ok[w] || blocks.count(label[w])) && !feats[w].points) feats[w] = preprocess_scan(scans[w], w, pre);
+    const ScanFeatures tied = merged_block(feats, r.poses, tied_scans);
+    for (const auto& [comp, members] : blocks) {
+      const ScanFeatures block = merged_block(feats, r.poses, members);
+      std::vector<Pose> motions;
+      const PairResult whole = register_pair(tied, block, -1, -1, pw, pair_seed(options.seed, n + comp, n + comp));
+      if (whole.valid) motions.push_back(whole.T_ij);
+      std::vector<const PairResult*> edges;
+      for (const auto& p : results)
+        if (p.valid && p.score >= options.fallback_min_score && label[p.j] == comp) edges.push_back(&p);
+      std::stable_sort(edges.begin(), edges.end(), [](const PairResult* a, const PairResult* b) { return a->score > b->score; });
+      for (const PairResult* p : edges) motions.push_back(r.poses[p->i] * p->T_ij * se3::inverse(r.poses[p->j]));
+      auto contradictions = [&](const Pose& M) {  // (moved scan, tied scan) pairs in each other's free space
+        int k = 0;
+        if (allowed)
+          for (int w : members)
+            for (int x : tied_scans)
+              k += placement_violation(views, x, r.poses[x], w, M * r.poses[w]) > options.free_space.max_violation;
+        return k;
+      };
+      Pose G;
+      if (verify_block_motion(tied, block, motions, contradictions, pre.voxel, 32, G)) block_motion[comp] = G;
+      else
+        for (int w : members) unplaced_blocks << ' ' << w;
+    }
+  }
   const std::size_t spent = r.num_pair_registrations + candidates.size();
-  if (best.empty()) {
+  const std::string left_blocks =
+      unplaced_blocks.str().empty()
+          ? ""
+          : "scan(s)" + unplaced_blocks.str() + " (ICP-tied to each other, not to the reference) fit the other scans " +
+                "at no motion as one block without contradicting what their sensors saw; left where " +
+                options.layout_name + " put them";
+  if (best.empty() && block_motion.empty()) {
     AlignResult unchanged = r;
     unchanged.num_pair_registrations = spent;
-    unchanged.warnings.push_back("fallback FPFH + RANSAC found no edge for the scans the layout misplaced");
+    unchanged.warnings.push_back(left_blocks.empty()
+                                     ? "fallback FPFH + RANSAC found no edge for the scans the layout misplaced"
+                                     : left_blocks);
     return unchanged;
   }
   PoseList moved = r.poses;
   std::vector<std::pair<int, int>> pairs2;
   std::ostringstream placed;
-  for (const auto& [comp, p] : best) {
-    const Pose G = r.poses[p->i] * p->T_ij * se3::inverse(r.poses[p->j]);
+  auto move_component = [&](int comp, const Pose& G) {
     for (int w = 0; w < n; ++w)
       if (!ok[w] && label[w] == comp && is_valid_pose(r.poses[w])) {
         moved[w] = G * r.poses[w];
         placed << ' ' << w;
       }
-    if (!is_valid_pose(r.poses[p->j])) {  // an unplaced scan is a component of its own
+  };
+  for (const auto& [comp, p] : best) {
+    if (is_valid_pose(r.poses[p->j])) move_component(comp, r.poses[p->i] * p->T_ij * se3::inverse(r.poses[p->j]));
+    else {  // an unplaced scan is a component of its own
       moved[p->j] = r.poses[p->i] * p->T_ij;
       placed << ' ' << p->j;
     }
     pairs2.emplace_back(std::min(p->i, p->j), std::max(p->i, p->j));
   }
+  for (const auto& [comp, G] : block_motion) move_component(comp, G);
   const PairSelectionOptions po = pair_options(options);
   const auto more = overlapping_pairs(layout_overlap(scans, moved, po), po);
   pairs2.insert(pairs2.end(), more.begin(), more.end());
@@ -411,6 +538,7 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   r2.num_pair_registrations = spent + pairs2.size();
   note = "scan(s)" + placed.str() + " were misplaced by " + options.layout_name +
          " or had no pose in it; placed by FPFH + RANSAC and refined";
+  if (!left_blocks.empty()) r2.warnings.push_back(left_blocks);
   return r2;
 }
 
