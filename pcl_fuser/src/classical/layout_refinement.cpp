@@ -233,6 +233,16 @@ std::string describe(const std::vector<FreeSpaceConflict>& conflicts) {
   return s.str();
 }
 
+/// Each warning once, in first-seen order: every refinement round repeats what is still true
+/// (scans not connected to the reference).
+AlignResult without_repeated_warnings(AlignResult r) {
+  std::vector<std::string> once;
+  for (auto& w : r.warnings)
+    if (std::find(once.begin(), once.end(), w) == once.end()) once.push_back(std::move(w));
+  r.warnings = std::move(once);
+  return r;
+}
+
 PairSelectionOptions pair_options(const LayoutRefineOptions& options) {
   PairSelectionOptions po;
   po.voxel = options.overlap_voxel;
@@ -362,9 +372,11 @@ ScanFeatures merged_block(const std::vector<ScanFeatures>& scans, const PoseList
 /// each candidate motion (the block's own FPFH + RANSAC against all tied scans first, then the
 /// pairwise edges by score; at most `max_candidates` distinct ones) is refined by point-to-plane
 /// ICP of the whole block against all tied scans, and of those that `contradictions` finds
-/// nothing against, the one under which most block points meet a tied scan wins. False if none.
+/// nothing against, the one with the most overlap (the larger fraction of block points that meet a
+/// tied scan or of tied points that meet the block; at least `min_overlap`) wins. False if none.
 bool verify_block_motion(const ScanFeatures& tied, const ScanFeatures& block, const std::vector<Pose>& candidates,
-                         const std::function<int(const Pose&)>& contradictions, double voxel, int max_candidates, Pose& best) {
+                         const std::function<int(const Pose&)>& contradictions, double voxel, int max_candidates,
+                         double min_overlap, Pose& best) {
   std::vector<Pose> distinct;
   for (const Pose& G : candidates) {
     bool seen = false;
@@ -380,8 +392,10 @@ bool verify_block_motion(const ScanFeatures& tied, const ScanFeatures& block, co
   for (const Pose& G : distinct) {
     const IcpResult ir = icp_point_to_plane(tied, block, G, io);
     if (!ir.valid || contradictions(ir.T) > 0) continue;
-    const double overlap = overlap_fitness(tied, block, ir.T, 1.5 * voxel, PairwiseOptions().fitness_normal_cos);
-    if (overlap > best_overlap) best_overlap = overlap, best = ir.T;
+    const double cos = PairwiseOptions().fitness_normal_cos;
+    const double overlap = std::max(overlap_fitness(tied, block, ir.T, 1.5 * voxel, cos),
+                                    overlap_fitness(block, tied, se3::inverse(ir.T), 1.5 * voxel, cos));
+    if (overlap >= min_overlap && overlap > best_overlap) best_overlap = overlap, best = ir.T;
   }
   return best_overlap >= 0.0;
 }
@@ -450,20 +464,13 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
       }
       return true;
     };
-  // Components of two or more placed scans move as one verified block (verify_block_motion);
-  // single scans by fallback_placements' vote.
+  // Components of two or more placed scans move as one block where verify_block_motion finds a
+  // motion; the rest (single scans, blocks it finds none for) by fallback_placements' vote.
   std::map<int, std::vector<int>> blocks;  // component -> its placed untied scans
   for (int w = 0; w < n; ++w)
     if (!ok[w] && is_valid_pose(r.poses[w])) blocks[label[w]].push_back(w);
   for (auto it = blocks.begin(); it != blocks.end();) it = it->second.size() < 2 ? blocks.erase(it) : std::next(it);
-  std::vector<PairResult> single_results;
-  for (const auto& p : results)
-    if (!blocks.count(label[p.j]) || !is_valid_pose(r.poses[p.j])) single_results.push_back(p);
-  const std::map<int, const PairResult*> best = fallback_placements(
-      single_results, r.poses, label, options.fallback_min_score, 10.0 * pre.voxel,
-      RefineOptions().max_rotation_change_deg, allowed, guessed);
   std::map<int, Pose> block_motion;
-  std::ostringstream unplaced_blocks;
   if (!blocks.empty()) {
     std::vector<int> tied_scans;
     for (int v = 0; v < n; ++v)
@@ -474,7 +481,9 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
     for (const auto& [comp, members] : blocks) {
       const ScanFeatures block = merged_block(feats, r.poses, members);
       std::vector<Pose> motions;
-      const PairResult whole = register_pair(tied, block, -1, -1, pw, pair_seed(options.seed, n + comp, n + comp));
+      PairwiseOptions pw_block = pw;  // a block and the tied scans hold many scans' points each
+      pw_block.max_match_points = 4 * pw.max_match_points;
+      const PairResult whole = register_pair(tied, block, -1, -1, pw_block, pair_seed(options.seed, n + comp, n + comp));
       if (whole.valid) motions.push_back(whole.T_ij);
       std::vector<const PairResult*> edges;
       for (const auto& p : results)
@@ -490,24 +499,21 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
         return k;
       };
       Pose G;
-      if (verify_block_motion(tied, block, motions, contradictions, pre.voxel, 32, G)) block_motion[comp] = G;
-      else
-        for (int w : members) unplaced_blocks << ' ' << w;
+      if (verify_block_motion(tied, block, motions, contradictions, pre.voxel, 32, options.fallback_min_score, G))
+        block_motion[comp] = G;
     }
   }
+  std::vector<PairResult> vote_results;
+  for (const auto& p : results)
+    if (!block_motion.count(label[p.j]) || !is_valid_pose(r.poses[p.j])) vote_results.push_back(p);
+  const std::map<int, const PairResult*> best = fallback_placements(
+      vote_results, r.poses, label, options.fallback_min_score, 10.0 * pre.voxel,
+      RefineOptions().max_rotation_change_deg, allowed, guessed);
   const std::size_t spent = r.num_pair_registrations + candidates.size();
-  const std::string left_blocks =
-      unplaced_blocks.str().empty()
-          ? ""
-          : "scan(s)" + unplaced_blocks.str() + " (ICP-tied to each other, not to the reference) fit the other scans " +
-                "at no motion as one block without contradicting what their sensors saw; left where " +
-                options.layout_name + " put them";
   if (best.empty() && block_motion.empty()) {
     AlignResult unchanged = r;
     unchanged.num_pair_registrations = spent;
-    unchanged.warnings.push_back(left_blocks.empty()
-                                     ? "fallback FPFH + RANSAC found no edge for the scans the layout misplaced"
-                                     : left_blocks);
+    unchanged.warnings.push_back("fallback FPFH + RANSAC found no edge for the scans the layout misplaced");
     return unchanged;
   }
   PoseList moved = r.poses;
@@ -538,7 +544,6 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   r2.num_pair_registrations = spent + pairs2.size();
   note = "scan(s)" + placed.str() + " were misplaced by " + options.layout_name +
          " or had no pose in it; placed by FPFH + RANSAC and refined";
-  if (!left_blocks.empty()) r2.warnings.push_back(left_blocks);
   return r2;
 }
 
@@ -690,7 +695,7 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
       else r.warnings.push_back(describe(conflicts) + "; not checked against classical-sparse");
     }
   }
-  if (doubt.empty()) return r;
+  if (doubt.empty()) return without_repeated_warnings(std::move(r));
   // Mostly wrong minima with the layout's scans still tied (a prior that turned part of a room):
   // classical-sparse registers the scans too and the result with more uncontradicted overlap
   // wins. Wrong minima overlap less than right ones, and unregistered scans add nothing: on ten
@@ -717,7 +722,7 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   note << (take_alt ? "classical-sparse's poses returned" : "kept");
   kept.num_pair_registrations = r.num_pair_registrations + alt.num_pair_registrations;
   kept.warnings.insert(kept.warnings.begin(), note.str());
-  return kept;
+  return without_repeated_warnings(std::move(kept));
 }
 
 }  // namespace pcl_fuser::classical

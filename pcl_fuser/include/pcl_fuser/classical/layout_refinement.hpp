@@ -28,7 +28,11 @@ struct LayoutRefineOptions {
   /// of the two is kept; see RefineOptions::global_fallback_score); 0 = ICP only.
   double fallback_score = 0.45;
   /// Scans left untied to the reference: FPFH + RANSAC against this many tied partners (ranked
-  /// by layout overlap); 0 = off (keep the layout pose and warn).
+  /// by layout overlap; from kSequenceEdgesFromScans scans also the tied ones up to two places
+  /// away in scan order); 0 = off (keep the layout pose and warn). A component of several untied
+  /// scans moves as one block (the block's own FPFH + RANSAC against all tied scans and these
+  /// edges, each refined by ICP of the whole block; the most overlap without free-space
+  /// contradictions wins).
   int fallback_candidates = 4;
   double fallback_min_score = 0.2;           ///< overlap score a fallback edge needs
   /// If ICP from the layout ties fewer than this fraction of the scans to the reference, the
