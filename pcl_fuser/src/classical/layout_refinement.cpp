@@ -400,6 +400,56 @@ bool verify_block_motion(const ScanFeatures& tied, const ScanFeatures& block, co
   return best_overlap >= 0.0;
 }
 
+/// The motions of r's components of two or more placed untied scans (`ok`: tied), each moved as one
+/// block (verify_block_motion) against all tied scans; a component without one is left out.
+/// Candidates: the block's own FPFH + RANSAC against the merged tied scans, then `results`' edges
+/// into it. `feats` gets the FPFH preprocessing of every scan involved. Free space is checked
+/// where `free_space` (free_space_applies) holds.
+std::map<int, Pose> block_motions(const std::vector<Cloud>& scans, const AlignResult& r, const std::vector<int>& label,
+                                  const std::vector<bool>& ok, const std::vector<PairResult>& results,
+                                  std::vector<ScanFeatures>& feats, const PreprocessOptions& pre,
+                                  const PairwiseOptions& pw, const ScanViews& views, bool free_space,
+                                  const LayoutRefineOptions& options) {
+  const int n = static_cast<int>(scans.size());
+  std::map<int, std::vector<int>> blocks;  // component -> its placed untied scans
+  for (int w = 0; w < n; ++w)
+    if (!ok[w] && is_valid_pose(r.poses[w])) blocks[label[w]].push_back(w);
+  for (auto it = blocks.begin(); it != blocks.end();) it = it->second.size() < 2 ? blocks.erase(it) : std::next(it);
+  std::map<int, Pose> out;
+  if (blocks.empty()) return out;
+  std::vector<int> tied_scans;
+  for (int v = 0; v < n; ++v)
+    if (ok[v]) tied_scans.push_back(v);
+  for (int w = 0; w < n; ++w)
+    if ((ok[w] || blocks.count(label[w])) && !feats[w].points) feats[w] = preprocess_scan(scans[w], w, pre);
+  const ScanFeatures tied = merged_block(feats, r.poses, tied_scans);
+  PairwiseOptions pw_block = pw;  // a block and the tied scans hold many scans' points each
+  pw_block.max_match_points = 4 * pw.max_match_points;
+  for (const auto& [comp, members] : blocks) {
+    const ScanFeatures block = merged_block(feats, r.poses, members);
+    std::vector<Pose> motions;
+    const PairResult whole = register_pair(tied, block, -1, -1, pw_block, pair_seed(options.seed, n + comp, n + comp));
+    if (whole.valid) motions.push_back(whole.T_ij);
+    std::vector<const PairResult*> edges;
+    for (const auto& p : results)
+      if (p.valid && p.score >= options.fallback_min_score && label[p.j] == comp) edges.push_back(&p);
+    std::stable_sort(edges.begin(), edges.end(), [](const PairResult* a, const PairResult* b) { return a->score > b->score; });
+    for (const PairResult* p : edges) motions.push_back(r.poses[p->i] * p->T_ij * se3::inverse(r.poses[p->j]));
+    auto contradictions = [&](const Pose& M) {  // (moved scan, tied scan) pairs in each other's free space
+      int k = 0;
+      if (free_space)
+        for (int w : members)
+          for (int x : tied_scans)
+            k += placement_violation(views, x, r.poses[x], w, M * r.poses[w]) > options.free_space.max_violation;
+      return k;
+    };
+    Pose G;
+    if (verify_block_motion(tied, block, motions, contradictions, pre.voxel, 32, options.fallback_min_score, G))
+      out[comp] = G;
+  }
+  return out;
+}
+
 /// Scans `r` left untied to the reference by any ICP edge: the layout put them in the wrong
 /// place, or had no pose for them (invalid: method icp with unknown initial poses). Registers each
 /// against its most likely partners among the tied scans with FPFH + RANSAC (no prior), moves
@@ -464,45 +514,10 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
       }
       return true;
     };
-  // Components of two or more placed scans move as one block where verify_block_motion finds a
-  // motion; the rest (single scans, blocks it finds none for) by fallback_placements' vote.
-  std::map<int, std::vector<int>> blocks;  // component -> its placed untied scans
-  for (int w = 0; w < n; ++w)
-    if (!ok[w] && is_valid_pose(r.poses[w])) blocks[label[w]].push_back(w);
-  for (auto it = blocks.begin(); it != blocks.end();) it = it->second.size() < 2 ? blocks.erase(it) : std::next(it);
-  std::map<int, Pose> block_motion;
-  if (!blocks.empty()) {
-    std::vector<int> tied_scans;
-    for (int v = 0; v < n; ++v)
-      if (ok[v]) tied_scans.push_back(v);
-    for (int w = 0; w < n; ++w)  // the tied scans and the blocks are matched as wholes
-      if ((ok[w] || blocks.count(label[w])) && !feats[w].points) feats[w] = preprocess_scan(scans[w], w, pre);
-    const ScanFeatures tied = merged_block(feats, r.poses, tied_scans);
-    for (const auto& [comp, members] : blocks) {
-      const ScanFeatures block = merged_block(feats, r.poses, members);
-      std::vector<Pose> motions;
-      PairwiseOptions pw_block = pw;  // a block and the tied scans hold many scans' points each
-      pw_block.max_match_points = 4 * pw.max_match_points;
-      const PairResult whole = register_pair(tied, block, -1, -1, pw_block, pair_seed(options.seed, n + comp, n + comp));
-      if (whole.valid) motions.push_back(whole.T_ij);
-      std::vector<const PairResult*> edges;
-      for (const auto& p : results)
-        if (p.valid && p.score >= options.fallback_min_score && label[p.j] == comp) edges.push_back(&p);
-      std::stable_sort(edges.begin(), edges.end(), [](const PairResult* a, const PairResult* b) { return a->score > b->score; });
-      for (const PairResult* p : edges) motions.push_back(r.poses[p->i] * p->T_ij * se3::inverse(r.poses[p->j]));
-      auto contradictions = [&](const Pose& M) {  // (moved scan, tied scan) pairs in each other's free space
-        int k = 0;
-        if (allowed)
-          for (int w : members)
-            for (int x : tied_scans)
-              k += placement_violation(views, x, r.poses[x], w, M * r.poses[w]) > options.free_space.max_violation;
-        return k;
-      };
-      Pose G;
-      if (verify_block_motion(tied, block, motions, contradictions, pre.voxel, 32, options.fallback_min_score, G))
-        block_motion[comp] = G;
-    }
-  }
+  // Components of two or more placed scans move as one block where block_motions finds a motion;
+  // the rest (single scans, blocks it finds none for) by fallback_placements' vote.
+  const std::map<int, Pose> block_motion =
+      block_motions(scans, r, label, ok, results, feats, pre, pw, views, static_cast<bool>(allowed), options);
   std::vector<PairResult> vote_results;
   for (const auto& p : results)
     if (!block_motion.count(label[p.j]) || !is_valid_pose(r.poses[p.j])) vote_results.push_back(p);
