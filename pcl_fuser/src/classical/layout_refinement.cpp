@@ -371,11 +371,11 @@ ScanFeatures merged_block(const std::vector<ScanFeatures>& scans, const PoseList
 /// moved scan against neighbouring tied scans agree on the same wrong turn of a room corner. So
 /// each candidate motion (the block's own FPFH + RANSAC against all tied scans first, then the
 /// pairwise edges by score; at most `max_candidates` distinct ones) is refined by point-to-plane
-/// ICP of the whole block against all tied scans, and of those that `contradictions` finds
-/// nothing against, the one with the most overlap (the larger fraction of block points that meet a
+/// ICP of the whole block against all tied scans, and of those not `contradicted`, the one with
+/// the most overlap (the larger fraction of block points that meet a
 /// tied scan or of tied points that meet the block; at least `min_overlap`) wins. False if none.
 bool verify_block_motion(const ScanFeatures& tied, const ScanFeatures& block, const std::vector<Pose>& candidates,
-                         const std::function<int(const Pose&)>& contradictions, double voxel, int max_candidates,
+                         const std::function<bool(const Pose&)>& contradicted, double voxel, int max_candidates,
                          double min_overlap, Pose& best) {
   std::vector<Pose> distinct;
   for (const Pose& G : candidates) {
@@ -388,16 +388,23 @@ bool verify_block_motion(const ScanFeatures& tied, const ScanFeatures& block, co
   }
   IcpOptions io;
   io.stages = {{12.0 * voxel, 8}, {6.0 * voxel, 4}, {3.0 * voxel, 2}, {1.5 * voxel, 2}};
-  double best_overlap = -1.0;
+  const double cos = PairwiseOptions().fitness_normal_cos;
+  std::vector<std::pair<double, Pose>> refined;  // (overlap, motion)
   for (const Pose& G : distinct) {
     const IcpResult ir = icp_point_to_plane(tied, block, G, io);
-    if (!ir.valid || contradictions(ir.T) > 0) continue;
-    const double cos = PairwiseOptions().fitness_normal_cos;
+    if (!ir.valid) continue;
     const double overlap = std::max(overlap_fitness(tied, block, ir.T, 1.5 * voxel, cos),
                                     overlap_fitness(block, tied, se3::inverse(ir.T), 1.5 * voxel, cos));
-    if (overlap >= min_overlap && overlap > best_overlap) best_overlap = overlap, best = ir.T;
+    if (overlap >= min_overlap) refined.emplace_back(overlap, ir.T);
   }
-  return best_overlap >= 0.0;
+  // The free-space test is the costly part: most overlap first, the first one it passes wins.
+  std::stable_sort(refined.begin(), refined.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  for (const auto& [overlap, M] : refined)
+    if (!contradicted(M)) {
+      best = M;
+      return true;
+    }
+  return false;
 }
 
 /// The motions of r's components of two or more placed untied scans (`ok`: tied), each moved as one
@@ -435,16 +442,16 @@ std::map<int, Pose> block_motions(const std::vector<Cloud>& scans, const AlignRe
       if (p.valid && p.score >= options.fallback_min_score && label[p.j] == comp) edges.push_back(&p);
     std::stable_sort(edges.begin(), edges.end(), [](const PairResult* a, const PairResult* b) { return a->score > b->score; });
     for (const PairResult* p : edges) motions.push_back(r.poses[p->i] * p->T_ij * se3::inverse(r.poses[p->j]));
-    auto contradictions = [&](const Pose& M) {  // (moved scan, tied scan) pairs in each other's free space
-      int k = 0;
+    auto contradicted = [&](const Pose& M) {  // some (moved scan, tied scan) pair in each other's free space
       if (free_space)
         for (int w : members)
           for (int x : tied_scans)
-            k += placement_violation(views, x, r.poses[x], w, M * r.poses[w]) > options.free_space.max_violation;
-      return k;
+            if (placement_violation(views, x, r.poses[x], w, M * r.poses[w]) > options.free_space.max_violation)
+              return true;
+      return false;
     };
     Pose G;
-    if (verify_block_motion(tied, block, motions, contradictions, pre.voxel, 32, options.fallback_min_score, G))
+    if (verify_block_motion(tied, block, motions, contradicted, pre.voxel, 32, options.fallback_min_score, G))
       out[comp] = G;
   }
   return out;
