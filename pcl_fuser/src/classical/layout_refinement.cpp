@@ -353,14 +353,7 @@ ScanFeatures merged_block(const std::vector<ScanFeatures>& scans, const PoseList
       out.features->push_back((*scans[w].features)[k]);
     }
   }
-  out.tree = std::make_shared<KdTree<PointN>>(*out.points, 3, [](const PointN& p, float* o) {
-    o[0] = p.x;
-    o[1] = p.y;
-    o[2] = p.z;
-  });
-  out.feature_tree = std::make_shared<KdTree<Feature>>(*out.features, 33, [](const Feature& f, float* o) {
-    std::copy(f.histogram, f.histogram + 33, o);
-  });
+  build_search_trees(out);
   return out;
 }
 
@@ -410,12 +403,12 @@ bool verify_block_motion(const ScanFeatures& tied, const ScanFeatures& block, co
 /// The motions of r's components of two or more placed untied scans (`ok`: tied), each moved as one
 /// block (verify_block_motion) against all tied scans; a component without one is left out.
 /// Candidates: the block's own FPFH + RANSAC against the merged tied scans, then `results`' edges
-/// into it. `feats` gets the FPFH preprocessing of every scan involved. Free space is checked
-/// where `free_space` (free_space_applies) holds.
+/// into it. `feats` gets the FPFH preprocessing of every scan involved. `allowed` (where set)
+/// refuses motions into observed free space, as for single scans.
 std::map<int, Pose> block_motions(const std::vector<Cloud>& scans, const AlignResult& r, const std::vector<int>& label,
                                   const std::vector<bool>& ok, const std::vector<PairResult>& results,
                                   std::vector<ScanFeatures>& feats, const PreprocessOptions& pre,
-                                  const PairwiseOptions& pw, const ScanViews& views, bool free_space,
+                                  const PairwiseOptions& pw, const PlacementFilter& allowed,
                                   const LayoutRefineOptions& options) {
   const int n = static_cast<int>(scans.size());
   std::map<int, std::vector<int>> blocks;  // component -> its placed untied scans
@@ -442,14 +435,8 @@ std::map<int, Pose> block_motions(const std::vector<Cloud>& scans, const AlignRe
       if (p.valid && p.score >= options.fallback_min_score && label[p.j] == comp) edges.push_back(&p);
     std::stable_sort(edges.begin(), edges.end(), [](const PairResult* a, const PairResult* b) { return a->score > b->score; });
     for (const PairResult* p : edges) motions.push_back(r.poses[p->i] * p->T_ij * se3::inverse(r.poses[p->j]));
-    auto contradicted = [&](const Pose& M) {  // some (moved scan, tied scan) pair in each other's free space
-      if (free_space)
-        for (int w : members)
-          for (int x : tied_scans)
-            if (placement_violation(views, x, r.poses[x], w, M * r.poses[w]) > options.free_space.max_violation)
-              return true;
-      return false;
-    };
+    // The filter moves every untied scan of members' component: the block.
+    auto contradicted = [&](const Pose& M) { return allowed && !allowed(members.front(), M); };
     Pose G;
     if (verify_block_motion(tied, block, motions, contradicted, pre.voxel, 32, options.fallback_min_score, G))
       out[comp] = G;
@@ -524,7 +511,7 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   // Components of two or more placed scans move as one block where block_motions finds a motion;
   // the rest (single scans, blocks it finds none for) by fallback_placements' vote.
   const std::map<int, Pose> block_motion =
-      block_motions(scans, r, label, ok, results, feats, pre, pw, views, static_cast<bool>(allowed), options);
+      block_motions(scans, r, label, ok, results, feats, pre, pw, allowed, options);
   std::vector<PairResult> vote_results;
   for (const auto& p : results)
     if (!block_motion.count(label[p.j]) || !is_valid_pose(r.poses[p.j])) vote_results.push_back(p);

@@ -230,19 +230,24 @@ ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const Pr
     for (const auto& f : *out.features)
       out.descriptor += Eigen::Map<const Eigen::Matrix<float, 33, 1>>(f.histogram);
     out.descriptor /= std::max(1e-12f, out.descriptor.sum());
-    out.feature_tree = std::make_shared<KdTree<Feature>>(*out.features, 33, [](const Feature& f, float* o) {
-      std::copy(f.histogram, f.histogram + 33, o);
-    });
   }
   out.points->width = static_cast<std::uint32_t>(out.points->size());
   out.points->height = 1;
   out.view = std::make_shared<const RangeImage>(*out.points);
-  out.tree = std::make_shared<KdTree<PointN>>(*out.points, 3, [](const PointN& p, float* o) {
+  build_search_trees(out);
+  return out;
+}
+
+void build_search_trees(ScanFeatures& f) {
+  f.tree = std::make_shared<KdTree<PointN>>(*f.points, 3, [](const PointN& p, float* o) {
     o[0] = p.x;
     o[1] = p.y;
     o[2] = p.z;
   });
-  return out;
+  if (f.features)
+    f.feature_tree = std::make_shared<KdTree<Feature>>(*f.features, 33, [](const Feature& h, float* o) {
+      std::copy(h.histogram, h.histogram + 33, o);
+    });
 }
 
 std::vector<ScanFeatures> preprocess_scans(const std::vector<Cloud>& scans, const PreprocessOptions& opt) {

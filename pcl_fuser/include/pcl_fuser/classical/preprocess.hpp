@@ -55,6 +55,9 @@ double auto_voxel(const std::vector<Cloud>& scans, std::size_t target_points = 5
 
 ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const PreprocessOptions& opt);
 
+/// (Re)builds `f.tree` over f.points and, where f.features is set, `f.feature_tree` over it.
+void build_search_trees(ScanFeatures& f);
+
 /// All scans (sequentially; the PCL estimators inside run on opt.threads threads).
 std::vector<ScanFeatures> preprocess_scans(const std::vector<Cloud>& scans, const PreprocessOptions& opt);
 
