@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <numeric>
 #include <set>
 #include <sstream>
 
@@ -157,7 +158,7 @@ void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std:
 /// FPFH + RANSAC for the pairs whose ICP edge failed or scored below `below`; a RANSAC edge
 /// replaces the ICP one when it scores higher, passes the free-space check where it applies and
 /// turns the pair by no more than global_fallback_max_turn_deg from the prior (where set).
-/// Features are computed only for the scans involved.
+/// Features are computed only for the scans involved, and kept in opt.preprocessed where shared.
 void global_fallback(const std::vector<Cloud>& scans, const PoseList& initial, std::vector<PairResult>& results,
                      std::vector<bool>& usable, double below, double min_score, double voxel,
                      const FreeSpaceCheck* free_space, const RefineOptions& opt) {
@@ -176,8 +177,8 @@ void global_fallback(const std::vector<Cloud>& scans, const PoseList& initial, s
   pre.voxel = voxel;
   pre.threads = opt.threads;
   if (opt.progress) opt.progress("features", 0.0);
-  std::vector<ScanFeatures> feats(scans.size());
-  for (int v : needed) feats[v] = preprocess_scan(scans[v], static_cast<std::size_t>(v), pre);
+  PreprocessedScans own;
+  const std::vector<ScanFeatures>& feats = fpfh_features(scans, needed, pre, opt.preprocessed ? *opt.preprocessed : own);
   PairwiseOptions pw;
   pw.voxel = voxel;
   const int nt = resolve_threads(opt.threads);
@@ -293,7 +294,10 @@ AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalO
   PreprocessOptions pre;
   pre.voxel = voxel;
   pre.threads = opt.threads;
-  const auto feats = preprocess_scans(scans, pre);
+  std::vector<int> all(scans.size());
+  std::iota(all.begin(), all.end(), 0);
+  PreprocessedScans own;
+  const std::vector<ScanFeatures>& feats = fpfh_features(scans, all, pre, opt.preprocessed ? *opt.preprocessed : own);
   if (opt.progress) opt.progress("preprocess", 1.0);
 
   PairwiseOptions po;

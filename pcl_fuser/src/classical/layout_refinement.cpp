@@ -58,8 +58,10 @@ std::vector<int> accepted_components(const AlignResult& r, int n) {
 
 /// The classical sparse graph (FPFH descriptors pick the pairs) on every scan, without the
 /// first-pass pair cap: after a layout failed, a fallback buys redundancy, not speed.
-AlignResult register_sparse(const std::vector<Cloud>& scans, const LayoutRefineOptions& options) {
+AlignResult register_sparse(const std::vector<Cloud>& scans, const LayoutRefineOptions& options,
+                            const std::shared_ptr<PreprocessedScans>& preprocessed) {
   ClassicalOptions co;
+  co.preprocessed = preprocessed;
   co.graph = "sparse";
   co.sparse_pair_cap = false;
   co.voxel = options.voxel;
@@ -73,8 +75,9 @@ AlignResult register_sparse(const std::vector<Cloud>& scans, const LayoutRefineO
 /// The layout placed most scans where no ICP edge holds: registering the rest against it would
 /// trust it where it is wrong, so classical-sparse registers every scan instead.
 AlignResult register_sparse_instead(const std::vector<Cloud>& scans, const AlignResult& layout_pass, int tied,
-                                    const LayoutRefineOptions& options) {
-  AlignResult r = register_sparse(scans, options);
+                                    const LayoutRefineOptions& options,
+                                    const std::shared_ptr<PreprocessedScans>& preprocessed) {
+  AlignResult r = register_sparse(scans, options, preprocessed);
   r.num_pair_registrations += layout_pass.num_pair_registrations;
   r.warnings.insert(r.warnings.begin(), "ICP from " + options.layout_name + " tied only " + std::to_string(tied) + " of " +
                                             std::to_string(scans.size()) +
@@ -403,11 +406,11 @@ bool verify_block_motion(const ScanFeatures& tied, const ScanFeatures& block, co
 /// The motions of r's components of two or more placed untied scans (`ok`: tied), each moved as one
 /// block (verify_block_motion) against all tied scans; a component without one is left out.
 /// Candidates: the block's own FPFH + RANSAC against the merged tied scans, then `results`' edges
-/// into it. `feats` gets the FPFH preprocessing of every scan involved. `allowed` (where set)
+/// into it. The FPFH preprocessing of every scan involved comes from `cache`. `allowed` (where set)
 /// refuses motions into observed free space, as for single scans.
 std::map<int, Pose> block_motions(const std::vector<Cloud>& scans, const AlignResult& r, const std::vector<int>& label,
                                   const std::vector<bool>& ok, const std::vector<PairResult>& results,
-                                  std::vector<ScanFeatures>& feats, const PreprocessOptions& pre,
+                                  PreprocessedScans& cache, const PreprocessOptions& pre,
                                   const PairwiseOptions& pw, const PlacementFilter& allowed,
                                   const LayoutRefineOptions& options) {
   const int n = static_cast<int>(scans.size());
@@ -420,8 +423,10 @@ std::map<int, Pose> block_motions(const std::vector<Cloud>& scans, const AlignRe
   std::vector<int> tied_scans;
   for (int v = 0; v < n; ++v)
     if (ok[v]) tied_scans.push_back(v);
+  std::vector<int> needed;
   for (int w = 0; w < n; ++w)
-    if ((ok[w] || blocks.count(label[w])) && !feats[w].points) feats[w] = preprocess_scan(scans[w], w, pre);
+    if (ok[w] || blocks.count(label[w])) needed.push_back(w);
+  const std::vector<ScanFeatures>& feats = fpfh_features(scans, needed, pre, cache);
   const ScanFeatures tied = merged_block(feats, r.poses, tied_scans);
   PairwiseOptions pw_block = pw;  // a block and the tied scans hold many scans' points each
   pw_block.max_match_points = 4 * pw.max_match_points;
@@ -483,10 +488,9 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   pre.voxel = options.voxel > 0 ? options.voxel : auto_voxel(scans);
   pre.threads = options.threads;
   if (options.progress) options.progress("features", 0.0);
-  std::vector<ScanFeatures> feats(scans.size());  // FPFH only for the scans in a candidate pair
-  for (const auto& [v, u] : candidates)
-    for (int w : {v, u})
-      if (!feats[w].points) feats[w] = preprocess_scan(scans[w], static_cast<std::size_t>(w), pre);
+  std::vector<int> needed;  // FPFH only for the scans in a candidate pair
+  for (const auto& [v, u] : candidates) needed.insert(needed.end(), {v, u});
+  const std::vector<ScanFeatures>& feats = fpfh_features(scans, needed, pre, *preprocessed);
   PairwiseOptions pw;
   pw.voxel = pre.voxel;
   const auto results = register_pairs(feats, candidates, pw, options.threads, options.seed, options.progress);
@@ -511,7 +515,7 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   // Components of two or more placed scans move as one block where block_motions finds a motion;
   // the rest (single scans, blocks it finds none for) by fallback_placements' vote.
   const std::map<int, Pose> block_motion =
-      block_motions(scans, r, label, ok, results, feats, pre, pw, allowed, options);
+      block_motions(scans, r, label, ok, results, *preprocessed, pre, pw, allowed, options);
   std::vector<PairResult> vote_results;
   for (const auto& p : results)
     if (!block_motion.count(label[p.j]) || !is_valid_pose(r.poses[p.j])) vote_results.push_back(p);
@@ -577,7 +581,7 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   const int n = static_cast<int>(scans.size());
   const int tied = tied_to_reference(r, n, options.reference);
   sparse_instead = tied < options.min_tied_fraction * n;
-  if (sparse_instead) return register_sparse_instead(scans, r, tied, options);
+  if (sparse_instead) return register_sparse_instead(scans, r, tied, options, preprocessed);
   const auto confirmed = std::count_if(r.edges.begin(), r.edges.end(), [](const PairEdge& e) { return e.accepted; });
   if (!pairs.empty() && double(confirmed) < options.min_confirmed_fraction * double(pairs.size()))
     doubt = "ICP from " + options.layout_name + " gave consistent edges on only " + std::to_string(confirmed) +
@@ -710,7 +714,7 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   // wins. Wrong minima overlap less than right ones, and unregistered scans add nothing: on ten
   // doubtful held-out and sample runs the overlap alone picked the better result 7 times, the
   // worse once.
-  AlignResult alt = register_sparse(scans, options);
+  AlignResult alt = register_sparse(scans, options, preprocessed);
   if (options.reselect_round) alt = reselect_and_refine(scans, alt, options, preprocessed);
   std::vector<FreeSpaceConflict> alt_conflicts;
   if (!free_space && !sparse_instead && free_space_applies(alt, *views.pre, options.free_space)) {

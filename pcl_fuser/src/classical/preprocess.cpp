@@ -12,6 +12,8 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <numeric>
+#include <stdexcept>
 #include <unordered_set>
 
 #include "pcl_fuser/classical/serial_kd_search.hpp"
@@ -251,30 +253,57 @@ void build_search_trees(ScanFeatures& f) {
 }
 
 std::vector<ScanFeatures> preprocess_scans(const std::vector<Cloud>& scans, const PreprocessOptions& opt) {
+  std::vector<int> all(scans.size());
+  std::iota(all.begin(), all.end(), 0);
+  std::vector<ScanFeatures> out(scans.size());
+  preprocess_missing(scans, all, opt, out);
+  return out;
+}
+
+void preprocess_missing(const std::vector<Cloud>& scans, const std::vector<int>& which, const PreprocessOptions& opt,
+                        std::vector<ScanFeatures>& out) {
+  std::vector<int> todo;
+  for (int k : which)
+    if (!out[k].points) todo.push_back(k);
+  std::sort(todo.begin(), todo.end());
+  todo.erase(std::unique(todo.begin(), todo.end()), todo.end());
   // Scans in parallel when there are enough of them: the voxel grid and the k-d tree builds are
   // serial, so threads inside one scan leave cores idle. Each scan's result does not depend on
   // the thread count.
   const int threads = resolve_threads(opt.threads);
-  const std::ptrdiff_t n = static_cast<std::ptrdiff_t>(scans.size());
-  std::vector<ScanFeatures> out(scans.size());
+  const std::ptrdiff_t n = static_cast<std::ptrdiff_t>(todo.size());
   if (n < threads) {
-    for (std::ptrdiff_t k = 0; k < n; ++k) out[k] = preprocess_scan(scans[k], k, opt);
-    return out;
+    for (int k : todo) out[k] = preprocess_scan(scans[k], static_cast<std::size_t>(k), opt);
+    return;
   }
   PreprocessOptions one = opt;
   one.threads = 1;
-  std::vector<std::exception_ptr> errors(scans.size());
+  std::vector<ScanFeatures> done(todo.size());
+  std::vector<std::exception_ptr> errors(todo.size());
 #pragma omp parallel for schedule(dynamic) num_threads(threads)
-  for (std::ptrdiff_t k = 0; k < n; ++k) {
+  for (std::ptrdiff_t q = 0; q < n; ++q) {
     try {
-      out[k] = preprocess_scan(scans[k], k, one);
+      done[q] = preprocess_scan(scans[todo[q]], static_cast<std::size_t>(todo[q]), one);
     } catch (...) {
-      errors[k] = std::current_exception();
+      errors[q] = std::current_exception();
     }
   }
   for (const auto& e : errors)
     if (e) std::rethrow_exception(e);  // the first failing scan, as in the serial loop
-  return out;
+  for (std::ptrdiff_t q = 0; q < n; ++q) out[todo[q]] = std::move(done[q]);
+}
+
+const std::vector<ScanFeatures>& fpfh_features(const std::vector<Cloud>& scans, const std::vector<int>& needed,
+                                               const PreprocessOptions& opt, PreprocessedScans& cache) {
+  if (!opt.compute_features) throw std::logic_error("fpfh_features: PreprocessOptions::compute_features is off");
+  const PreprocessOptions& was = cache.fpfh_options;
+  if (was.voxel != opt.voxel || was.normal_radius != opt.normal_radius || was.min_surface != opt.min_surface ||
+      was.feature_radius != opt.feature_radius || cache.fpfh.size() != scans.size()) {
+    cache.fpfh.assign(scans.size(), ScanFeatures());
+    cache.fpfh_options = opt;
+  }
+  preprocess_missing(scans, needed, opt, cache.fpfh);
+  return cache.fpfh;
 }
 
 }  // namespace pcl_fuser::classical

@@ -37,18 +37,15 @@ struct ClassicalOptions {
   int ransac_iterations = 100000;
   int multiview_icp_iterations = 12;   ///< 0 = skip the joint refinement
   int joint_neighbors = 0;        ///< joint refinement: each scan's k best accepted edges + a spanning tree; 0 = all
+  /// FPFH preprocessing shared with other calls on the same scans (PreprocessedScans::fpfh);
+  /// null: computed for this call only.
+  std::shared_ptr<PreprocessedScans> preprocessed;
   ProgressCallback progress;
 };
 
 /// Registers the scans (each in its sensor frame). Throws InvalidInput on unusable input
 /// (fewer than 2 scans, a scan without finite points, bad reference/graph/voxel).
 AlignResult register_classical(const std::vector<Cloud>& scans, const ClassicalOptions& opt);
-
-/// Scans preprocessed for ICP (no FPFH) at one voxel size; see RefineOptions::preprocessed.
-struct PreprocessedScans {
-  double voxel = 0.0;
-  std::vector<ScanFeatures> scans;
-};
 
 struct RefineOptions {
   double voxel = 0.0;                        ///< metres; 0 = auto_voxel

@@ -58,8 +58,30 @@ ScanFeatures preprocess_scan(const Cloud& scan, std::size_t scan_index, const Pr
 /// (Re)builds `f.tree` over f.points and, where f.features is set, `f.feature_tree` over it.
 void build_search_trees(ScanFeatures& f);
 
-/// All scans (sequentially; the PCL estimators inside run on opt.threads threads).
+/// All scans: one per thread where there are at least opt.threads of them, else one after the
+/// other with the PCL estimators inside on opt.threads threads (the result is the same).
 std::vector<ScanFeatures> preprocess_scans(const std::vector<Cloud>& scans, const PreprocessOptions& opt);
+
+/// out[k] = preprocess_scan(scans[k]) for each k of `which` whose out[k] has no points yet;
+/// out has one entry per scan. Threads as preprocess_scans; an error names the lowest failing k.
+void preprocess_missing(const std::vector<Cloud>& scans, const std::vector<int>& which, const PreprocessOptions& opt,
+                        std::vector<ScanFeatures>& out);
+
+/// Scans preprocessed at one voxel size, shared by the calls that register the same scans:
+/// `scans` for ICP (no FPFH, every scan; see RefineOptions::preprocessed) and `fpfh` (with FPFH,
+/// made with fpfh_options), filled scan by scan on first use. fuser+icp's RANSAC fallbacks (placement
+/// rounds, free-space repairs, the check against classical-sparse) ask for the same scans again.
+struct PreprocessedScans {
+  double voxel = 0.0;
+  std::vector<ScanFeatures> scans;
+  PreprocessOptions fpfh_options;
+  std::vector<ScanFeatures> fpfh;
+};
+
+/// cache.fpfh, with every scan of `needed` preprocessed with FPFH by `opt` (computed where
+/// missing; a cache made with other options or for another scan count is emptied first).
+const std::vector<ScanFeatures>& fpfh_features(const std::vector<Cloud>& scans, const std::vector<int>& needed,
+                                               const PreprocessOptions& opt, PreprocessedScans& cache);
 
 int resolve_threads(int threads);
 
