@@ -10,7 +10,7 @@ import pytest
 
 from fuser_train.data import load_folder
 from fuser_train.overlap import nn_distance, overlap_matrix
-from fuser_train.synth import generate_sequence
+from fuser_train.synth import MIN_SCAN_POINTS, generate_sequence
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -45,6 +45,18 @@ def test_poses_rigid_and_world_frames():
     assert np.allclose(rel_room, seq.poses, atol=1e-9)
     for x, y in zip(seq.clouds, room.clouds):
         assert np.array_equal(x, y)
+
+
+def test_frames_that_see_nothing_are_redrawn():
+    # Before the re-draw, seed 900000064 (4 video scans) gave a scan of 0 points: its camera passes
+    # a wall closer than the minimum range (900000068: 492 points). Re-drawn frames stay nearby in
+    # time and the poses still match the scans.
+    for seed in (900000064, 900000068):
+        seq = generate_sequence(seed, 4, mode="video")
+        assert min(len(c) for c in seq.clouds) >= MIN_SCAN_POINTS, seed
+        times = seq.meta["frames_time_s"]
+        assert all(b > a for a, b in zip(times, times[1:])), times
+        assert all(m < 0.05 for m, _ in _gt_residual(seq, [(0, 1), (1, 2), (2, 3)])), seed
 
 
 def _gt_residual(seq, pairs, radius=0.1):

@@ -2,7 +2,9 @@
 
 ``generate_sequence(seed, num_scans, **settings)`` builds a random scene (scene.py), a
 hand-held camera trajectory (trajectory.py), picks ``num_scans`` frames by a sampling mode and
-renders each with a noisy depth-sensor model (sensor.py). Deterministic given the seed.
+renders each with a noisy depth-sensor model (sensor.py). Deterministic given the seed. A frame
+that sees (almost) nothing, the camera up against a wall, is replaced by the nearest one that does
+(fewer than MIN_SCAN_POINTS points; 900000064 had empty scans before).
 
 Settings (all optional; ``None`` = randomised from the seed):
   mode            'video' (consecutive frames of one clip), 'loop' (a closed circuit walked
@@ -54,6 +56,9 @@ SETTINGS = ("mode", "layout", "height", "furniture_density", "stride", "max_rang
             "ideal", "adjacent_overlap", "frame_gap", "fragment_frames", "fragment_span", "max_points",
             "world_frame")
 FRAGMENT_VOXEL = 0.01  # m; fused fragments are averaged on this grid
+# Fewer points than this and a scan is re-drawn from a nearby frame: a sensor facing a wall from
+# closer than its minimum range returns (almost) nothing, and no method can place such a scan.
+MIN_SCAN_POINTS = 500
 
 
 class _CoarseViews:
@@ -134,15 +139,29 @@ def _next_frame(views, cur, target, K, direction=1):
 
 
 def _walk(rng, views, start, n, K, lo, hi, direction=1):
-    """``n`` frames from ``start`` stepping forward (or backward) in time by overlap targets."""
-    frames = [start]
+    """``n`` frames from ``start`` stepping forward (or backward) in time by overlap targets.
+    Frames that see nothing (the camera up against a wall) are stepped over: every frame after one
+    overlaps it by zero, so the walk would otherwise take them one by one."""
+    frames = [_seeing_frame(views, start, K, direction)]
     while len(frames) < n:
         cur = frames[-1]
         nxt = _next_frame(views, cur, rng.uniform(lo, hi), K, direction)
         if nxt is None:  # ran off the end of the clip: jump back to a random earlier frame
             nxt = int(rng.integers(0, K))
-        frames.append(nxt)
+        frames.append(_seeing_frame(views, nxt, K, direction))
     return frames
+
+
+def _seeing_frame(views, k, K, direction):
+    """``k``, or the nearest frame in ``direction`` (failing that, the other way) whose coarse view
+    has points; ``k`` if there is none."""
+    for step in (direction, -direction):
+        j = k
+        while 0 <= j < K:
+            if len(views.points(j)):
+                return j
+            j += step
+    return k
 
 
 def _timed_walk(rng, n, K, gap):
@@ -168,11 +187,9 @@ def _fragment_range(settings):
     return (int(frames[0]), int(frames[1])), (float(span[0]), float(span[1]))
 
 
-def _render_fragment(scene, sensor, traj, anchor, rng, frag_rng, fragment, ideal):
-    """One scan in the camera frame of trajectory sample ``anchor``: that frame alone, or fused
-    with later frames as a fragment. The anchor frame draws from ``rng`` as a single-frame
-    scan does; the extra frames draw from ``frag_rng``."""
-    pts = sensor.render(scene, traj[anchor], rng, ideal=ideal)
+def _fuse_fragment(scene, sensor, traj, anchor, pts, frag_rng, fragment, ideal):
+    """Scan ``pts`` (the frame of trajectory sample ``anchor``, in its camera frame) alone, or
+    fused with later frames as a fragment; the extra frames draw from ``frag_rng``."""
     if fragment is None:
         return pts
     (f_lo, f_hi), (s_lo, s_hi) = fragment
@@ -186,6 +203,18 @@ def _render_fragment(scene, sensor, traj, anchor, rng, frag_rng, fragment, ideal
         q = sensor.render(scene, traj[k], frag_rng, ideal=ideal).astype(np.float64)
         parts.append(q @ rel[:3, :3].T + rel[:3, 3])
     return voxelize(np.concatenate(parts), FRAGMENT_VOXEL)[1][:, 1:].copy()  # the voxels' mean points
+
+
+def _nearest_seeing(scene, sensor, traj, anchor, rng, ideal, pts, max_offset=50):
+    """The trajectory sample nearest ``anchor`` (within ``max_offset`` samples, later first) whose
+    frame has at least MIN_SCAN_POINTS points, and those points; (anchor, pts) if there is none."""
+    for off in range(1, max_offset + 1):
+        for k in (anchor + off, anchor - off):
+            if 0 <= k < len(traj):
+                q = sensor.render(scene, traj[k], rng, ideal=ideal)
+                if len(q) >= MIN_SCAN_POINTS:
+                    return k, q
+    return anchor, pts
 
 
 def _select_frames(rng, mode, n, views, K, lo, hi, gap=None):
@@ -235,16 +264,20 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
         traj = camera_trajectory(scene, rng, duration, loop=(mode == "loop"))
     views = _CoarseViews(scene, traj, sensor, np.random.default_rng(rng.integers(1 << 62)))
     frames = _select_frames(rng, mode, num_scans, views, len(traj), lo, hi, gap)
-    poses = traj[frames]
     ideal = bool(settings.get("ideal", False))
     max_points = settings.get("max_points")
     frag_rng = np.random.default_rng([int(seed), 0xF4A6])
+    frames = np.array(frames)
     clouds = []
-    for f in frames:
-        pts = _render_fragment(scene, sensor, traj, int(f), rng, frag_rng, fragment, ideal)
+    for i, f in enumerate(frames):
+        pts = sensor.render(scene, traj[f], rng, ideal=ideal)
+        if len(pts) < MIN_SCAN_POINTS:  # a frame of the timed or sparse pick that sees (almost) nothing
+            frames[i], pts = _nearest_seeing(scene, sensor, traj, int(f), rng, ideal, pts)
+        pts = _fuse_fragment(scene, sensor, traj, int(frames[i]), pts, frag_rng, fragment, ideal)
         if max_points is not None and len(pts) > max_points:
             pts = pts[np.sort(rng.choice(len(pts), int(max_points), replace=False))]
         clouds.append(pts)
+    poses = traj[frames]
     if world_frame == "first":
         poses = np.linalg.inv(poses[0]) @ poses
     seq = Sequence(clouds, poses, [f"scan_{i:03d}" for i in range(num_scans)])
