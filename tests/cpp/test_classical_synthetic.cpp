@@ -235,3 +235,39 @@ TEST(ClassicalSynthetic, AutoVoxelScalesWithTheScene) {
   const double vs = auto_voxel(small);
   EXPECT_NEAR(vs / v, 0.03, 0.01);
 }
+
+TEST(ClassicalSynthetic, FpfhCacheComputesEachScanOnceAndMatchesPreprocessScans) {
+  const auto s = make_scans(room(), 4, 7);
+  PreprocessOptions pre;
+  pre.voxel = kVoxel;
+  pre.threads = 2;
+  const auto direct = preprocess_scans(s.scans, pre);
+  PreprocessedScans cache;
+  const auto& first = fpfh_features(s.scans, {2, 0}, pre, cache);
+  ASSERT_EQ(first.size(), 4u);
+  EXPECT_TRUE(first[0].points && first[2].points);
+  EXPECT_FALSE(first[1].points || first[3].points);  // only what was asked for
+  const auto kept = first[2].points;
+  const auto& all = fpfh_features(s.scans, {0, 1, 2, 3}, pre, cache);  // in parallel, two at a time
+  EXPECT_EQ(all[2].points, kept);                                      // not recomputed
+  for (int k = 0; k < 4; ++k) {  // the same as preprocess_scans, whatever the thread split
+    ASSERT_EQ(all[k].points->size(), direct[k].points->size()) << k;
+    ASSERT_EQ(all[k].features->size(), direct[k].features->size()) << k;
+    for (std::size_t q = 0; q < all[k].points->size(); ++q) {
+      EXPECT_EQ((*all[k].points)[q].getVector3fMap(), (*direct[k].points)[q].getVector3fMap()) << k;
+      EXPECT_TRUE(std::equal(std::begin((*all[k].features)[q].histogram), std::end((*all[k].features)[q].histogram),
+                             std::begin((*direct[k].features)[q].histogram)))
+          << k;
+    }
+    EXPECT_EQ(all[k].descriptor, direct[k].descriptor) << k;
+  }
+  PreprocessOptions coarser = pre;
+  coarser.voxel = 2 * kVoxel;
+  const auto& other = fpfh_features(s.scans, {2}, coarser, cache);  // other options: a fresh cache
+  EXPECT_NE(other[2].points, kept);
+  EXPECT_FALSE(other[0].points);
+  EXPECT_DOUBLE_EQ(other[2].voxel, 2 * kVoxel);
+  PreprocessOptions no_fpfh = pre;
+  no_fpfh.compute_features = false;
+  EXPECT_THROW(fpfh_features(s.scans, {0}, no_fpfh, cache), std::logic_error);
+}
