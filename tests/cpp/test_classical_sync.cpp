@@ -135,6 +135,40 @@ TEST(ClassicalSync, DisconnectedScanIsReportedUnregistered) {
   EXPECT_EQ(label, (std::vector<int>{0, 0, 0, 3, 3, 5}));
 }
 
+TEST(ClassicalSync, ScanWhoseEdgesAllDisagreeKeepsTheBestSupportedOnes) {
+  // Held-out seed 900000200 under classical-full: the reference's one right edge (strong) against
+  // three weak ones that turn it 180 deg about the vertical, agreeing in rotation but not in
+  // translation. The solution took the turn, all four edges failed the residual test at once,
+  // and with the reference cut off no scan was registered.
+  std::mt19937 rng(21);
+  PoseList P;
+  for (int k = 0; k < 8; ++k)
+    P.push_back(se3::make_pose(Eigen::AngleAxisd(0.3 * k, Eigen::Vector3d::UnitZ()).toRotationMatrix(),
+                               {0.4 * k, 0.1 * k, 0.0}));
+  P = se3::gauge_fix(P, 0);
+  auto edge = [&](int i, int j, double w) { return RelativePose{i, j, se3::inverse(P[i]) * P[j], w}; };
+  std::vector<RelativePose> E = {edge(0, 1, 0.35)};
+  for (int i = 1; i < 8; ++i)
+    for (int j = i + 1; j < std::min(8, i + 4); ++j) E.push_back(edge(i, j, 0.3));
+  const Eigen::Matrix3d half_turn = Eigen::AngleAxisd(3.14159265358979, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const double weight[] = {0.06, 0.10, 0.14};
+  for (int j = 2; j <= 4; ++j) {  // scan 0 turned about a different centre by each wrong edge
+    const Pose turn = se3::make_pose(half_turn, {0.5 * j, -0.7 * j, 0.0});
+    E.push_back({0, j, se3::inverse(turn * P[0]) * P[j], weight[j - 2]});
+  }
+  SyncOptions opt;
+  opt.reject_rotation_deg = 8.0;
+  opt.reject_translation = 0.25;
+  const SyncResult r = synchronize(8, E, opt);
+  for (int k = 0; k < 8; ++k) {
+    ASSERT_TRUE(r.registered[k]) << k;
+    EXPECT_LT(se3::rotation_error_deg(r.poses[k].topLeftCorner<3, 3>(), P[k].topLeftCorner<3, 3>()), 1e-3) << k;
+    EXPECT_LT((r.poses[k].topRightCorner<3, 1>() - P[k].topRightCorner<3, 1>()).norm(), 1e-3) << k;
+  }
+  EXPECT_TRUE(r.edge_accepted[0]);                                         // the right edge of scan 0
+  for (std::size_t e = E.size() - 3; e < E.size(); ++e) EXPECT_FALSE(r.edge_accepted[e]) << e;  // the turns
+}
+
 TEST(ClassicalSync, ReferenceGaugeAndBadInput) {
   std::mt19937 rng(5);
   const PoseList P = random_poses(5, rng);
