@@ -356,14 +356,11 @@ SyncResult synchronize(int n, const std::vector<RelativePose>& edges, const Sync
   for (int round = 0; opt.reject_outliers && round < 4; ++round) {
     const PoseList P = poses_now();
     std::vector<bool> outlier(edges.size(), false);
-    bool changed = false;
-    for (std::size_t e = 0; e < edges.size(); ++e) {
-      if (!accepted[e] || !is_valid_pose(P[edges[e].i]) || !is_valid_pose(P[edges[e].j])) continue;
-      outlier[e] = !consistent(edges[e], P[edges[e].i], P[edges[e].j], opt);
-      changed = changed || outlier[e];
-    }
-    if (!changed) break;
+    for (std::size_t e = 0; e < edges.size(); ++e)
+      if (accepted[e] && is_valid_pose(P[edges[e].i]) && is_valid_pose(P[edges[e].j]))
+        outlier[e] = !consistent(edges[e], P[edges[e].i], P[edges[e].j], opt);
     keep_best_supported_edges(edges, accepted, P, opt, outlier);
+    if (std::none_of(outlier.begin(), outlier.end(), [](bool b) { return b; })) break;
     for (std::size_t e = 0; e < edges.size(); ++e)
       if (outlier[e]) accepted[e] = false;
     solve();
