@@ -420,6 +420,7 @@ std::map<int, Pose> block_motions(const std::vector<Cloud>& scans, const AlignRe
   for (auto it = blocks.begin(); it != blocks.end();) it = it->second.size() < 2 ? blocks.erase(it) : std::next(it);
   std::map<int, Pose> out;
   if (blocks.empty()) return out;
+  if (options.progress) options.progress("blocks", 0.0);
   std::vector<int> tied_scans;
   for (int v = 0; v < n; ++v)
     if (ok[v]) tied_scans.push_back(v);
