@@ -8,6 +8,8 @@ wall time, CPU time and peak RSS are its own, file reading included).
   icp                   fuser_align --method icp --init <the odometry baseline's poses>
   icp-gaps              the same with every 4th initial pose missing (a scan the file does not
                         name: icp places it by FPFH + RANSAC)
+  icp-gt                fuser_align --method icp --init <the ground truth>: the ceiling of the
+                        ICP-based methods (pairs too far apart for ICP stay unregistered)
   open3d-tutorial       bench/open3d_multiway.py --variant tutorial (Open3D's multiway recipe)
   open3d-spanning-tree  bench/open3d_multiway.py --variant spanning-tree (same pairs, MST init)
   pcl-lum               bench_pcl_lum: pcl::registration::LUM on the classical pairwise edges
@@ -19,9 +21,9 @@ import re
 from . import odometry
 
 ALL_METHODS = ("identity", "odometry", "fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse",
-               "icp", "icp-gaps", "open3d-tutorial", "open3d-spanning-tree", "pcl-lum")
+               "icp", "icp-gaps", "icp-gt", "open3d-tutorial", "open3d-spanning-tree", "pcl-lum")
 BASELINES = ("identity", "odometry")  # poses written directly, no process
-ALIGN_METHODS = ("fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse", "icp", "icp-gaps")
+ALIGN_METHODS = ("fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse", "icp", "icp-gaps", "icp-gt")
 GAP_EVERY = 4  # icp-gaps: scans 3, 7, 11, ... have no initial pose
 FUSER_METHODS = ("fuser", "fuser-df", "fuser+icp")
 # Methods that register all N(N-1)/2 pairs: their cost grows quadratically.
@@ -39,12 +41,13 @@ def command(method, data_dir, pred_path, ctx):
     """The command line of `method`, or None for a baseline. ctx: build dir, threads, models, python."""
     bin_dir, threads = ctx["bin_dir"], str(ctx["threads"])
     if method in ALIGN_METHODS:
-        cmd = [os.path.join(bin_dir, "fuser_align"), "--method", {"icp-gaps": "icp"}.get(method, method), "--threads", threads,
+        cmd = [os.path.join(bin_dir, "fuser_align"), "--method", {"icp-gaps": "icp", "icp-gt": "icp"}.get(method, method), "--threads", threads,
                "--out", pred_path]
-        if method in ("icp", "icp-gaps"):
+        if method in ("icp", "icp-gaps", "icp-gt"):
             init = pred_path + ".init.txt"
             odometry.write_drifted(data_dir, scan_names(data_dir), init,
-                                   missing_every=GAP_EVERY if method == "icp-gaps" else 0)
+                                   missing_every=GAP_EVERY if method == "icp-gaps" else 0,
+                                   exact=method == "icp-gt")
             cmd += ["--init", init]
         if method in FUSER_METHODS:
             cmd += ["--model", ctx["models"].prior]

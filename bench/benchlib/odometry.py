@@ -23,11 +23,14 @@ def drifted(gt, sigma_deg=SIGMA_DEG, sigma_m=SIGMA_M, seed=SEED):
     return np.array(out)
 
 
-def write_drifted(data_dir, scan_names, path, missing_every=0):
+def write_drifted(data_dir, scan_names, path, missing_every=0, exact=False):
     """Writes the drifted odometry of a dataset folder (its poses.txt, scans in name order);
-    missing_every=k > 0 leaves out scans k-1, 2k-1, ... (gaps in the odometry)."""
+    missing_every=k > 0 leaves out scans k-1, 2k-1, ... (gaps in the odometry); exact: the
+    ground truth itself, without drift."""
     gt = read_pose_text(f"{data_dir}/poses.txt")
-    poses = drifted(np.array([gt[n] for n in scan_names]))
+    poses = np.array([gt[n] for n in scan_names])
+    if not exact:
+        poses = drifted(poses)
     with open(path, "w") as f:
         for k, (name, T) in enumerate(zip(scan_names, poses)):
             if missing_every > 0 and k % missing_every == missing_every - 1:

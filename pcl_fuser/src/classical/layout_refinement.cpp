@@ -688,8 +688,11 @@ AlignResult reselect_and_refine(const std::vector<Cloud>& scans, const AlignResu
   return r2;
 }
 
-AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
-                          const LayoutRefineOptions& options) {
+namespace {
+
+/// refine_layout with the gauge at options.reference.
+AlignResult refine_layout_at_reference(const std::vector<Cloud>& scans, const PoseList& layout,
+                                       const LayoutRefineOptions& options) {
   const auto preprocessed = std::make_shared<PreprocessedScans>();  // both rounds, same voxel
   std::string doubt;
   bool sparse_instead = false;
@@ -737,6 +740,69 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   kept.num_pair_registrations = r.num_pair_registrations + alt.num_pair_registrations;
   kept.warnings.insert(kept.warnings.begin(), note.str());
   return without_repeated_warnings(std::move(kept));
+}
+
+
+int registered_count(const AlignResult& r) {
+  return static_cast<int>(std::count(r.registered.begin(), r.registered.end(), true));
+}
+
+/// The scan the layout overlaps most with the others (valid poses only; the lowest index on ties).
+int best_connected_scan(const std::vector<Cloud>& scans, const PoseList& layout, const LayoutRefineOptions& options) {
+  const auto overlap = layout_overlap(scans, layout, pair_options(options));
+  int best = -1;
+  double most = -1.0;
+  for (std::size_t i = 0; i < scans.size(); ++i) {
+    if (!is_valid_pose(layout[i])) continue;
+    double sum = 0.0;
+    for (std::size_t j = 0; j < scans.size(); ++j)
+      if (j != i) sum += overlap[i][j];
+    if (sum > most) {
+      most = sum;
+      best = static_cast<int>(i);
+    }
+  }
+  return best;
+}
+
+}  // namespace
+
+AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
+                          const LayoutRefineOptions& options) {
+  AlignResult r = refine_layout_at_reference(scans, layout, options);
+  const int n = static_cast<int>(scans.size());
+  const int ref = options.reference;
+  if (n < 3 || 2 * registered_count(r) >= n) return r;
+  // The reference is tied to few scans (held-out 900000222 from its true poses: scan 0 to none,
+  // 6 of the other 7 to each other), and poses are relative to it, so the rest would stay
+  // unregistered. Registered from the best-connected scan instead, the result is put in the
+  // reference's frame by the reference's own edges if it has them, else by its layout pose.
+  const int anchor = best_connected_scan(scans, layout, options);
+  if (anchor < 0 || anchor == ref) return r;
+  LayoutRefineOptions o = options;
+  o.reference = anchor;
+  AlignResult a = refine_layout_at_reference(scans, layout, o);
+  a.num_pair_registrations += r.num_pair_registrations;
+  if (registered_count(a) <= registered_count(r)) {
+    r.num_pair_registrations = a.num_pair_registrations;
+    return r;
+  }
+  const std::vector<int> label = accepted_components(a, n);
+  const bool tied = a.registered[ref] && label[ref] == label[anchor];
+  const Pose ref_pose = tied ? a.poses[ref] : se3::inverse(layout[anchor]) * layout[ref];
+  const Pose to_ref = se3::inverse(ref_pose);
+  for (int v = 0; v < n; ++v)
+    if (a.registered[v]) a.poses[v] = to_ref * a.poses[v];
+  a.poses[ref] = Pose::Identity();
+  a.registered[ref] = true;
+  a.warnings.insert(a.warnings.begin(),
+                    "ICP tied reference scan " + std::to_string(ref) + " to " +
+                        std::to_string(registered_count(r) - 1) + " other scan(s); registered from scan " +
+                        std::to_string(anchor) + ", which it tied to " + std::to_string(tied_to_reference(a, n, anchor) - 1) +
+                        ", then put in the reference's frame by " +
+                        (tied ? std::string("the reference's edges")
+                              : "the reference's pose in " + options.layout_name + " (unverified)"));
+  return a;
 }
 
 }  // namespace pcl_fuser::classical

@@ -68,6 +68,10 @@ struct LayoutRefineOptions {
 /// fallback; if that fails too they keep their layout pose (reported in warnings). A layout that
 /// ICP cannot tie together at all (see min_tied_fraction) hands over to classical-sparse; one it
 /// ties mostly by inconsistent edges is checked against classical-sparse (min_confirmed_fraction).
+/// If the result registers fewer than half of the scans, the scans are registered again from the
+/// scan the layout overlaps most with the others, and that result is returned when it registers
+/// more, in the reference's frame: by the reference's ICP edges, or by its layout pose where it
+/// has none (reported in warnings).
 /// result.num_pair_registrations = ICP pairs of both rounds + fallback RANSAC pairs (+ the sparse
 /// graph's pairs).
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
