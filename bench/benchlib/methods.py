@@ -5,11 +5,13 @@ wall time, CPU time and peak RSS are its own, file reading included).
   odometry              a drifting odometry from the ground truth (benchlib/odometry.py; no process)
   fuser, fuser-df, fuser+icp, classical-full, classical-sparse
                         fuser_align --method <name>
+  fuser-df+icp          fuser_align --method fuser+icp --surrogate <surrogate>: ICP from the
+                        FUSER-DF layout instead of FUSER's
   icp                   fuser_align --method icp --init <the odometry baseline's poses>
   icp-gaps              the same with every 4th initial pose missing (a scan the file does not
                         name: icp places it by FPFH + RANSAC)
-  icp-gt                fuser_align --method icp --init <the ground truth>: the ceiling of the
-                        ICP-based methods (pairs too far apart for ICP stay unregistered)
+  icp-gt                fuser_align --method icp --init <the ground truth>: the ceiling of
+                        registration that verifies a layout by ICP
   open3d-tutorial       bench/open3d_multiway.py --variant tutorial (Open3D's multiway recipe)
   open3d-spanning-tree  bench/open3d_multiway.py --variant spanning-tree (same pairs, MST init)
   pcl-lum               bench_pcl_lum: pcl::registration::LUM on the classical pairwise edges
@@ -20,12 +22,12 @@ import re
 
 from . import odometry
 
-ALL_METHODS = ("identity", "odometry", "fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse",
+ALL_METHODS = ("identity", "odometry", "fuser", "fuser-df", "fuser+icp", "fuser-df+icp", "classical-full", "classical-sparse",
                "icp", "icp-gaps", "icp-gt", "open3d-tutorial", "open3d-spanning-tree", "pcl-lum")
 BASELINES = ("identity", "odometry")  # poses written directly, no process
-ALIGN_METHODS = ("fuser", "fuser-df", "fuser+icp", "classical-full", "classical-sparse", "icp", "icp-gaps", "icp-gt")
+ALIGN_METHODS = ("fuser", "fuser-df", "fuser+icp", "fuser-df+icp", "classical-full", "classical-sparse", "icp", "icp-gaps", "icp-gt")
 GAP_EVERY = 4  # icp-gaps: scans 3, 7, 11, ... have no initial pose
-FUSER_METHODS = ("fuser", "fuser-df", "fuser+icp")
+FUSER_METHODS = ("fuser", "fuser-df", "fuser+icp", "fuser-df+icp")
 # Methods that register all N(N-1)/2 pairs: their cost grows quadratically.
 ALL_PAIRS_METHODS = ("classical-full", "open3d-tutorial", "open3d-spanning-tree", "pcl-lum")
 
@@ -41,7 +43,7 @@ def command(method, data_dir, pred_path, ctx):
     """The command line of `method`, or None for a baseline. ctx: build dir, threads, models, python."""
     bin_dir, threads = ctx["bin_dir"], str(ctx["threads"])
     if method in ALIGN_METHODS:
-        cmd = [os.path.join(bin_dir, "fuser_align"), "--method", {"icp-gaps": "icp", "icp-gt": "icp"}.get(method, method), "--threads", threads,
+        cmd = [os.path.join(bin_dir, "fuser_align"), "--method", {"icp-gaps": "icp", "icp-gt": "icp", "fuser-df+icp": "fuser+icp"}.get(method, method), "--threads", threads,
                "--out", pred_path]
         if method in ("icp", "icp-gaps", "icp-gt"):
             init = pred_path + ".init.txt"
@@ -51,7 +53,7 @@ def command(method, data_dir, pred_path, ctx):
             cmd += ["--init", init]
         if method in FUSER_METHODS:
             cmd += ["--model", ctx["models"].prior]
-            if method == "fuser-df":
+            if method in ("fuser-df", "fuser-df+icp"):
                 cmd += ["--surrogate", ctx["models"].surrogate]
         return cmd + [data_dir]
     if method.startswith("open3d-"):

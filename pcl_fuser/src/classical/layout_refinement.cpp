@@ -742,7 +742,6 @@ AlignResult refine_layout_at_reference(const std::vector<Cloud>& scans, const Po
   return without_repeated_warnings(std::move(kept));
 }
 
-
 int registered_count(const AlignResult& r) {
   return static_cast<int>(std::count(r.registered.begin(), r.registered.end(), true));
 }
@@ -797,7 +796,7 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   a.registered[ref] = true;
   a.warnings.insert(a.warnings.begin(),
                     "ICP tied reference scan " + std::to_string(ref) + " to " +
-                        std::to_string(registered_count(r) - 1) + " other scan(s); registered from scan " +
+                        std::to_string(tied_to_reference(r, n, ref) - 1) + " other scan(s); registered from scan " +
                         std::to_string(anchor) + ", which it tied to " + std::to_string(tied_to_reference(a, n, anchor) - 1) +
                         ", then put in the reference's frame by " +
                         (tied ? std::string("the reference's edges")
