@@ -690,10 +690,10 @@ AlignResult reselect_and_refine(const std::vector<Cloud>& scans, const AlignResu
 
 namespace {
 
-/// refine_layout with the gauge at options.reference.
+/// refine_layout with the gauge at options.reference; `preprocessed` is shared by its rounds.
 AlignResult refine_layout_at_reference(const std::vector<Cloud>& scans, const PoseList& layout,
-                                       const LayoutRefineOptions& options) {
-  const auto preprocessed = std::make_shared<PreprocessedScans>();  // both rounds, same voxel
+                                       const LayoutRefineOptions& options,
+                                       const std::shared_ptr<PreprocessedScans>& preprocessed) {
   std::string doubt;
   bool sparse_instead = false;
   AlignResult r = refine_from_layout(scans, layout, options, preprocessed, doubt, sparse_instead);
@@ -768,7 +768,8 @@ int best_connected_scan(const std::vector<Cloud>& scans, const PoseList& layout,
 
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options) {
-  AlignResult r = refine_layout_at_reference(scans, layout, options);
+  const auto preprocessed = std::make_shared<PreprocessedScans>();  // every round, same voxel
+  AlignResult r = refine_layout_at_reference(scans, layout, options, preprocessed);
   const int n = static_cast<int>(scans.size());
   const int ref = options.reference;
   if (n < 3 || 2 * registered_count(r) >= n) return r;
@@ -780,7 +781,7 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   if (anchor < 0 || anchor == ref) return r;
   LayoutRefineOptions o = options;
   o.reference = anchor;
-  AlignResult a = refine_layout_at_reference(scans, layout, o);
+  AlignResult a = refine_layout_at_reference(scans, layout, o, preprocessed);
   a.num_pair_registrations += r.num_pair_registrations;
   if (registered_count(a) <= registered_count(r)) {
     r.num_pair_registrations = a.num_pair_registrations;
