@@ -28,3 +28,46 @@ def test_scans_tied_to_each_other_but_not_to_the_reference_are_registered():
         truth = g0 @ gt[k]
         assert rotation_error_deg(r.poses[k], truth) < 3.0, (k, r.warnings)
         assert np.linalg.norm(r.poses[k][:3, 3] - truth[:3, 3]) < 0.10, (k, r.warnings)
+
+
+# FUSER's layout of held-out sequence 900000328 (shipped prior of session 40, 5 decimals): scans
+# 2-7 within a few degrees of each other, scans 0 and 1 off. ICP ties scan 0 only to scan 1, and
+# scans 2-7 to each other.
+LAYOUT_900000328 = np.array([
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]],
+    [[0.98358, 0.06436, -0.16858, 0.004], [-0.06305, 0.99792, 0.01316, 0.01184], [0.16908, -0.00232, 0.9856, -0.00929]],
+    [[0.08447, 0.40394, -0.91088, -0.15471], [-0.39887, 0.85142, 0.34058, 0.07191], [0.91311, 0.33455, 0.23303, -0.03333]],
+    [[-0.52936, 0.30074, -0.79331, -0.07928], [-0.35163, 0.7732, 0.52775, -0.14624], [0.7721, 0.55832, -0.30355, 0.45153]],
+    [[-0.90666, 0.09355, -0.41136, 0.24426], [-0.18455, 0.78889, 0.58617, -0.15483], [0.37936, 0.60737, -0.69799, 0.45065]],
+    [[-0.9374, 0.06321, -0.34246, 0.19604], [-0.15493, 0.80501, 0.57267, -0.13709], [0.31188, 0.58988, -0.74483, 0.39889]],
+    [[-0.90457, 0.09952, -0.41454, 0.1046], [-0.18747, 0.78045, 0.59645, -0.04648], [0.38288, 0.61725, -0.68732, 0.16412]],
+    [[-0.98798, -0.08299, 0.13039, 0.00591], [0.03451, 0.70386, 0.7095, -0.02051], [-0.15066, 0.70548, -0.69253, 0.11508]],
+])
+
+
+def rigid(rows):
+    """A 3x4 block, rounded, back to a 4x4 rigid transform (nearest rotation)."""
+    T = np.eye(4)
+    u, _, vt = np.linalg.svd(rows[:, :3])
+    T[:3, :3] = u @ vt
+    T[:3, 3] = rows[:, 3]
+    return T
+
+
+def test_a_layout_tied_together_but_not_to_the_reference_is_not_handed_to_classical_sparse():
+    """Before, ICP tying fewer than half of the scans to the reference sent every scan to
+    classical-sparse, even when the others were tied to each other: on 900000328 it registered
+    them 90-180 deg apart (RR 21%). Now scans 2-7 are registered from one of them and keep the
+    layout's ICP-verified relative poses."""
+    seq = generate_sequence(900000328, 8)
+    gt = seq.poses
+    layout = [rigid(rows) for rows in LAYOUT_900000328]
+    r = pcl_fuser.register(seq.clouds, method="icp", initial_poses=layout, threads=2)
+    assert any(w.startswith("ICP tied reference scan 0 to 1 other scan(s); registered from scan") for w in r.warnings), \
+        r.warnings
+    assert not any("classical-sparse instead" in w for w in r.warnings), r.warnings
+    g3, p3 = np.linalg.inv(gt[3]), np.linalg.inv(r.poses[3])
+    for k in (2, 4, 5, 6, 7):
+        truth, got = g3 @ gt[k], p3 @ r.poses[k]
+        assert rotation_error_deg(got, truth) < 2.0, (k, r.warnings)
+        assert np.linalg.norm(got[:3, 3] - truth[:3, 3]) < 0.05, (k, r.warnings)

@@ -561,12 +561,23 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   return r2;
 }
 
+/// The size of the largest component of r's accepted ICP edges.
+int largest_tied_component(const AlignResult& r, int n) {
+  const std::vector<int> label = accepted_components(r, n);
+  std::map<int, int> size;
+  int most = 0;
+  for (int v = 0; v < n; ++v) most = std::max(most, ++size[label[v]]);
+  return most;
+}
+
 /// One pass: ICP on the pairs the layout picks, RANSAC for what it misplaced, classical-sparse
-/// if the layout was judged unreliable.
+/// if the layout was judged unreliable. With `reference_isolated` given, a layout whose ICP edges
+/// tie enough scans to each other but not to the reference is not handed over: it is returned
+/// as it is with *reference_isolated set, for refine_layout to register from a tied scan.
 AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                                const LayoutRefineOptions& options,
                                const std::shared_ptr<PreprocessedScans>& preprocessed, std::string& doubt,
-                               bool& sparse_instead) {
+                               bool& sparse_instead, bool* reference_isolated) {
   if (!(options.min_tied_fraction >= 0.0 && options.min_tied_fraction <= 1.0))
     throw InvalidInput("min_tied_fraction must be in [0, 1] (0 = never hand over to classical-sparse), got " +
                        std::to_string(options.min_tied_fraction));
@@ -581,6 +592,11 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   r.num_pair_registrations = pairs.size();
   const int n = static_cast<int>(scans.size());
   const int tied = tied_to_reference(r, n, options.reference);
+  if (tied < options.min_tied_fraction * n && reference_isolated &&
+      largest_tied_component(r, n) >= options.min_tied_fraction * n) {
+    *reference_isolated = true;
+    return r;
+  }
   sparse_instead = tied < options.min_tied_fraction * n;
   if (sparse_instead) return register_sparse_instead(scans, r, tied, options, preprocessed);
   const auto confirmed = std::count_if(r.edges.begin(), r.edges.end(), [](const PairEdge& e) { return e.accepted; });
@@ -691,12 +707,15 @@ AlignResult reselect_and_refine(const std::vector<Cloud>& scans, const AlignResu
 namespace {
 
 /// refine_layout with the gauge at options.reference; `preprocessed` is shared by its rounds.
+/// `reference_isolated`: as for refine_from_layout (then only its first pass is done).
 AlignResult refine_layout_at_reference(const std::vector<Cloud>& scans, const PoseList& layout,
                                        const LayoutRefineOptions& options,
-                                       const std::shared_ptr<PreprocessedScans>& preprocessed) {
+                                       const std::shared_ptr<PreprocessedScans>& preprocessed,
+                                       bool* reference_isolated = nullptr) {
   std::string doubt;
   bool sparse_instead = false;
-  AlignResult r = refine_from_layout(scans, layout, options, preprocessed, doubt, sparse_instead);
+  AlignResult r = refine_from_layout(scans, layout, options, preprocessed, doubt, sparse_instead, reference_isolated);
+  if (reference_isolated && *reference_isolated) return r;
   if (options.reselect_round) r = reselect_and_refine(scans, r, options, preprocessed);
   // Whether the scans are in sensor frames is decided on the layout's refined edges (mostly right
   // when there is anything to check) and, failing that, on classical-sparse's below.
@@ -746,13 +765,21 @@ int registered_count(const AlignResult& r) {
   return static_cast<int>(std::count(r.registered.begin(), r.registered.end(), true));
 }
 
-/// The scan the layout overlaps most with the others (valid poses only; the lowest index on ties).
-int best_connected_scan(const std::vector<Cloud>& scans, const PoseList& layout, const LayoutRefineOptions& options) {
+/// The scan the layout overlaps most with the others (valid poses only; the lowest index on ties),
+/// among the scans of the largest component of r's accepted ICP edges.
+int best_connected_scan(const std::vector<Cloud>& scans, const PoseList& layout, const AlignResult& r,
+                        const LayoutRefineOptions& options) {
+  const int n = static_cast<int>(scans.size());
+  const std::vector<int> label = accepted_components(r, n);
+  std::map<int, int> size;
+  for (int v = 0; v < n; ++v) ++size[label[v]];
+  int largest = 0;
+  for (const auto& [comp, k] : size) largest = std::max(largest, k);
   const auto overlap = layout_overlap(scans, layout, pair_options(options));
   int best = -1;
   double most = -1.0;
   for (std::size_t i = 0; i < scans.size(); ++i) {
-    if (!is_valid_pose(layout[i])) continue;
+    if (!is_valid_pose(layout[i]) || size[label[i]] < largest) continue;
     double sum = 0.0;
     for (std::size_t j = 0; j < scans.size(); ++j)
       if (j != i) sum += overlap[i][j];
@@ -769,21 +796,34 @@ int best_connected_scan(const std::vector<Cloud>& scans, const PoseList& layout,
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
                           const LayoutRefineOptions& options) {
   const auto preprocessed = std::make_shared<PreprocessedScans>();  // every round, same voxel
-  AlignResult r = refine_layout_at_reference(scans, layout, options, preprocessed);
+  bool reference_isolated = false;
+  AlignResult r = refine_layout_at_reference(scans, layout, options, preprocessed, &reference_isolated);
   const int n = static_cast<int>(scans.size());
   const int ref = options.reference;
-  if (n < 3 || 2 * registered_count(r) >= n) return r;
+  // What refine_from_layout would have done with r had the reference not been isolated.
+  auto handed_over = [&](const AlignResult& first, std::size_t spent) {
+    AlignResult s = register_sparse_instead(scans, first, tied_to_reference(first, n, ref), options, preprocessed);
+    s.num_pair_registrations += spent - first.num_pair_registrations;
+    if (options.reselect_round) s = reselect_and_refine(scans, s, options, preprocessed);
+    return without_repeated_warnings(std::move(s));
+  };
+  // An isolated reference's first pass keeps the untied scans at their layout poses.
+  const int first_count = reference_isolated ? tied_to_reference(r, n, ref) : registered_count(r);
+  if (n < 3 || 2 * first_count >= n) return reference_isolated ? handed_over(r, r.num_pair_registrations) : r;
   // The reference is tied to few scans (held-out 900000222 from its true poses: scan 0 to none,
-  // 6 of the other 7 to each other), and poses are relative to it, so the rest would stay
-  // unregistered. Registered from the best-connected scan instead, the result is put in the
-  // reference's frame by the reference's own edges if it has them, else by its layout pose.
-  const int anchor = best_connected_scan(scans, layout, options);
-  if (anchor < 0 || anchor == ref) return r;
+  // 6 of the other 7 to each other; 900000319 from FUSER's layout, 5-12 deg off: scan 0 to none,
+  // the others to each other, where classical-sparse then registered 5 scans 99-124 deg off), and
+  // poses are relative to it, so the rest would stay unregistered. Registered from the
+  // best-connected scan instead, the result is put in the reference's frame by the reference's
+  // own edges if it has them, else by its layout pose.
+  const int anchor = best_connected_scan(scans, layout, r, options);
+  if (anchor < 0 || anchor == ref) return reference_isolated ? handed_over(r, r.num_pair_registrations) : r;
   LayoutRefineOptions o = options;
   o.reference = anchor;
   AlignResult a = refine_layout_at_reference(scans, layout, o, preprocessed);
   a.num_pair_registrations += r.num_pair_registrations;
-  if (registered_count(a) <= registered_count(r)) {
+  if (registered_count(a) <= first_count) {
+    if (reference_isolated) return handed_over(r, a.num_pair_registrations);
     r.num_pair_registrations = a.num_pair_registrations;
     return r;
   }
