@@ -157,7 +157,8 @@ void finish(AlignResult& out, const std::vector<ScanFeatures>& feats, const std:
 
 /// FPFH + RANSAC for the pairs whose ICP edge failed or scored below `below`; a RANSAC edge
 /// replaces the ICP one when it scores higher, passes the free-space check where it applies and
-/// turns the pair by no more than global_fallback_max_turn_deg from the prior (where set).
+/// turns the pair by no more than global_fallback_max_turn_deg from the prior (where set;
+/// max_rotation_change_deg between two verified_scans).
 /// Features are computed only for the scans involved, and kept in opt.preprocessed where shared.
 void global_fallback(const std::vector<Cloud>& scans, const PoseList& initial, std::vector<PairResult>& results,
                      std::vector<bool>& usable, double below, double min_score, double voxel,
@@ -188,9 +189,13 @@ void global_fallback(const std::vector<Cloud>& scans, const PoseList& initial, s
     const int i = results[k].i, j = results[k].j;
     PairResult g = register_pair(feats[i], feats[j], i, j, pw, pair_seed(opt.seed, i, j));
     if (free_space && g.valid && violates_free_space(g, *free_space)) continue;
-    if (g.valid && opt.global_fallback_max_turn_deg > 0 && is_valid_pose(initial[i]) && is_valid_pose(initial[j])) {
+    const bool verified = static_cast<std::size_t>(std::max(i, j)) < opt.verified_scans.size() &&
+                          opt.verified_scans[i] && opt.verified_scans[j];
+    double max_turn = opt.global_fallback_max_turn_deg;
+    if (verified && (max_turn <= 0 || max_turn > opt.max_rotation_change_deg)) max_turn = opt.max_rotation_change_deg;
+    if (g.valid && max_turn > 0 && is_valid_pose(initial[i]) && is_valid_pose(initial[j])) {
       const Eigen::Matrix3d prior = initial[i].topLeftCorner<3, 3>().transpose() * initial[j].topLeftCorner<3, 3>();
-      if (se3::rotation_error_deg(prior, g.T_ij.topLeftCorner<3, 3>()) > opt.global_fallback_max_turn_deg) continue;
+      if (se3::rotation_error_deg(prior, g.T_ij.topLeftCorner<3, 3>()) > max_turn) continue;
     }
     if (g.valid && g.score >= min_score && (!usable[k] || g.score > results[k].score)) {
       results[k] = g;

@@ -29,10 +29,12 @@ std::vector<std::pair<int, int>> overlapping_pairs(const std::vector<std::vector
 }
 
 /// layout_rotation_trusted: the layout is the caller's (RANSAC may not overrule its rotations by
-/// more than the ICP gate), not one that a per-scan RANSAC fallback just moved scans in.
+/// more than the ICP gate), not one that a per-scan RANSAC fallback just moved scans in; then
+/// `verified` (RefineOptions::verified_scans) are the scans it did not move.
 AlignResult refine_on_pairs(const std::vector<Cloud>& scans, const PoseList& layout,
                             const std::vector<std::pair<int, int>>& pairs, const LayoutRefineOptions& options,
-                            const std::shared_ptr<PreprocessedScans>& preprocessed, bool layout_rotation_trusted) {
+                            const std::shared_ptr<PreprocessedScans>& preprocessed, bool layout_rotation_trusted,
+                            const std::vector<bool>& verified = {}) {
   RefineOptions ro;
   ro.voxel = options.voxel;
   ro.threads = options.threads;
@@ -41,6 +43,7 @@ AlignResult refine_on_pairs(const std::vector<Cloud>& scans, const PoseList& lay
   if (options.iterations > 0) ro.iterations = options.iterations;
   ro.global_fallback_score = options.fallback_score;
   if (layout_rotation_trusted) ro.global_fallback_max_turn_deg = ro.max_rotation_change_deg;
+  ro.verified_scans = verified;
   ro.seed = options.seed;
   ro.free_space = options.free_space;
   ro.progress = options.progress;
@@ -554,7 +557,7 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   pairs2.insert(pairs2.end(), more.begin(), more.end());
   std::sort(pairs2.begin(), pairs2.end());
   pairs2.erase(std::unique(pairs2.begin(), pairs2.end()), pairs2.end());
-  AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options, preprocessed, false);
+  AlignResult r2 = refine_on_pairs(scans, moved, pairs2, options, preprocessed, false, ok);
   r2.num_pair_registrations = spent + pairs2.size();
   note = "scan(s)" + placed.str() + " were misplaced by " + options.layout_name +
          " or had no pose in it; placed by FPFH + RANSAC and refined";

@@ -66,6 +66,12 @@ struct RefineOptions {
   /// on the bundled one such an edge (121 deg off, overlap score 0.37 against its ICP edge's
   /// 0.06) outvoted the one correct edge of its scan.
   double global_fallback_max_turn_deg = 0.0;
+  /// Scans whose relative poses in the prior are already ICP-verified (empty: none). A fallback
+  /// RANSAC edge between two of them is not taken if it turns the pair more than
+  /// max_rotation_change_deg from the prior: after a fallback moved other scans, such an edge (a
+  /// symmetric room turned 180 deg, scoring higher than the verified ICP edge) flipped four right
+  /// scans of held-out 900000227.
+  std::vector<bool> verified_scans;
   std::uint64_t seed = 0;                    ///< RANSAC seed of the fallback
   FreeSpaceCheck free_space;                 ///< see free_space.hpp; max_violation >= 1 turns it off
   std::string robust_loss = "cauchy";

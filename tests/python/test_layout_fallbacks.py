@@ -1,9 +1,14 @@
-"""A reference scan that ICP ties to no other scan must not leave the others unregistered. Held-out
+"""What ICP from a layout does with scans it cannot tie to the reference (method icp from saved or
+true poses, so the tests do not depend on the shipped model).
+
+A reference scan that ICP ties to no other scan must not leave the others unregistered. Held-out
 sequence 900000222, method icp from the true poses: scan 0 overlaps the rest too little for an
 accepted edge, while ICP ties scans 1-3, 6 and others to each other. Poses are relative to the
 reference, so all of them stayed unregistered (the layout was judged unreliable and
 classical-sparse, from scan 0 too, registered nothing else). Registered from the best-connected
 scan and put in scan 0's frame by its initial pose, the tied scans keep their true poses."""
+import os
+
 import numpy as np
 import pytest
 
@@ -30,28 +35,11 @@ def test_scans_tied_to_each_other_but_not_to_the_reference_are_registered():
         assert np.linalg.norm(r.poses[k][:3, 3] - truth[:3, 3]) < 0.10, (k, r.warnings)
 
 
-# FUSER's layout of held-out sequence 900000328 (shipped prior of session 40, 5 decimals): scans
-# 2-7 within a few degrees of each other, scans 0 and 1 off. ICP ties scan 0 only to scan 1, and
-# scans 2-7 to each other.
-LAYOUT_900000328 = np.array([
-    [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]],
-    [[0.98358, 0.06436, -0.16858, 0.004], [-0.06305, 0.99792, 0.01316, 0.01184], [0.16908, -0.00232, 0.9856, -0.00929]],
-    [[0.08447, 0.40394, -0.91088, -0.15471], [-0.39887, 0.85142, 0.34058, 0.07191], [0.91311, 0.33455, 0.23303, -0.03333]],
-    [[-0.52936, 0.30074, -0.79331, -0.07928], [-0.35163, 0.7732, 0.52775, -0.14624], [0.7721, 0.55832, -0.30355, 0.45153]],
-    [[-0.90666, 0.09355, -0.41136, 0.24426], [-0.18455, 0.78889, 0.58617, -0.15483], [0.37936, 0.60737, -0.69799, 0.45065]],
-    [[-0.9374, 0.06321, -0.34246, 0.19604], [-0.15493, 0.80501, 0.57267, -0.13709], [0.31188, 0.58988, -0.74483, 0.39889]],
-    [[-0.90457, 0.09952, -0.41454, 0.1046], [-0.18747, 0.78045, 0.59645, -0.04648], [0.38288, 0.61725, -0.68732, 0.16412]],
-    [[-0.98798, -0.08299, 0.13039, 0.00591], [0.03451, 0.70386, 0.7095, -0.02051], [-0.15066, 0.70548, -0.69253, 0.11508]],
-])
-
-
-def rigid(rows):
-    """A 3x4 block, rounded, back to a 4x4 rigid transform (nearest rotation)."""
-    T = np.eye(4)
-    u, _, vt = np.linalg.svd(rows[:, :3])
-    T[:3, :3] = u @ vt
-    T[:3, 3] = rows[:, 3]
-    return T
+def saved_layout(name):
+    """A layout from tests/data (scan_NNN names, in scan order)."""
+    names, poses = pcl_fuser.read_poses(os.path.join(os.path.dirname(__file__), "..", "data", name))
+    assert names == [f"scan_{k:03d}" for k in range(len(names))], names
+    return list(poses)
 
 
 def test_a_layout_tied_together_but_not_to_the_reference_is_not_handed_to_classical_sparse():
@@ -61,7 +49,7 @@ def test_a_layout_tied_together_but_not_to_the_reference_is_not_handed_to_classi
     layout's ICP-verified relative poses."""
     seq = generate_sequence(900000328, 8)
     gt = seq.poses
-    layout = [rigid(rows) for rows in LAYOUT_900000328]
+    layout = saved_layout("heldout_900000328_fuser_layout.txt")  # 9-38 deg off (against scan 3)
     r = pcl_fuser.register(seq.clouds, method="icp", initial_poses=layout, threads=2)
     assert any(w.startswith("ICP tied reference scan 0 to 1 other scan(s); registered from scan") for w in r.warnings), \
         r.warnings
@@ -71,3 +59,21 @@ def test_a_layout_tied_together_but_not_to_the_reference_is_not_handed_to_classi
         truth, got = g3 @ gt[k], p3 @ r.poses[k]
         assert rotation_error_deg(got, truth) < 2.0, (k, r.warnings)
         assert np.linalg.norm(got[:3, 3] - truth[:3, 3]) < 0.05, (k, r.warnings)
+
+
+def test_placing_an_untied_scan_does_not_flip_the_tied_ones():
+    """Held-out 900000227 from FUSER's layout: ICP ties scans 0-6 at their true relative poses
+    and leaves scan 7 (52 deg off) untied. Refined again after FPFH + RANSAC placed scan 7, a
+    RANSAC edge between two of the tied scans (the room turned 180 deg, overlap 0.64 against the
+    verified ICP edge's 0.30) flipped scans 2, 4, 5 and 6 (RR 32%). Edges between scans the first
+    pass tied may no longer turn them more than the ICP gate."""
+    seq = generate_sequence(900000227, 8)
+    gt = seq.poses
+    layout = saved_layout("heldout_900000227_fuser_layout.txt")
+    r = pcl_fuser.register(seq.clouds, method="icp", initial_poses=layout, threads=2)
+    assert any(w.startswith("scan(s) 7 were misplaced") for w in r.warnings), r.warnings
+    g0 = np.linalg.inv(gt[0])
+    for k in range(1, 7):
+        truth = g0 @ gt[k]
+        assert rotation_error_deg(r.poses[k], truth) < 2.0, (k, r.warnings)
+        assert np.linalg.norm(r.poses[k][:3, 3] - truth[:3, 3]) < 0.05, (k, r.warnings)
