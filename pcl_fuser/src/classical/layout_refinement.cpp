@@ -595,15 +595,19 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   r.num_pair_registrations = pairs.size();
   const int n = static_cast<int>(scans.size());
   const int tied = tied_to_reference(r, n, options.reference);
-  if (tied < options.min_tied_fraction * n && reference_isolated &&
+  const auto confirmed = std::count_if(r.edges.begin(), r.edges.end(), [](const PairEdge& e) { return e.accepted; });
+  const bool few_confirmed = !pairs.empty() && double(confirmed) < options.min_confirmed_fraction * double(pairs.size());
+  // Only for a layout ICP mostly confirms. The sample room from its saved FUSER layout
+  // (tests/data): 4 of 18 edges accepted, 4 scans tied to each other and 2 to the reference;
+  // registered from the 4, two scans ended 88 deg off, where classical-sparse registers all.
+  if (tied < options.min_tied_fraction * n && reference_isolated && !few_confirmed &&
       largest_tied_component(r, n) >= options.min_tied_fraction * n) {
     *reference_isolated = true;
     return r;
   }
   sparse_instead = tied < options.min_tied_fraction * n;
   if (sparse_instead) return register_sparse_instead(scans, r, tied, options, preprocessed);
-  const auto confirmed = std::count_if(r.edges.begin(), r.edges.end(), [](const PairEdge& e) { return e.accepted; });
-  if (!pairs.empty() && double(confirmed) < options.min_confirmed_fraction * double(pairs.size()))
+  if (few_confirmed)
     doubt = "ICP from " + options.layout_name + " gave consistent edges on only " + std::to_string(confirmed) +
             " of the " + std::to_string(pairs.size()) + " pairs it picked";
   if (options.fallback_candidates <= 0 || tied == n) return r;
