@@ -564,13 +564,19 @@ AlignResult place_untied_scans(const std::vector<Cloud>& scans, const AlignResul
   return r2;
 }
 
-/// The size of the largest component of r's accepted ICP edges.
-int largest_tied_component(const AlignResult& r, int n) {
+/// Per scan, the size of its component of r's accepted ICP edges.
+std::vector<int> tied_component_sizes(const AlignResult& r, int n) {
   const std::vector<int> label = accepted_components(r, n);
   std::map<int, int> size;
-  int most = 0;
-  for (int v = 0; v < n; ++v) most = std::max(most, ++size[label[v]]);
-  return most;
+  for (int v = 0; v < n; ++v) ++size[label[v]];
+  std::vector<int> out(n);
+  for (int v = 0; v < n; ++v) out[v] = size[label[v]];
+  return out;
+}
+
+int largest_tied_component(const AlignResult& r, int n) {
+  const std::vector<int> size = tied_component_sizes(r, n);
+  return size.empty() ? 0 : *std::max_element(size.begin(), size.end());
 }
 
 /// One pass: ICP on the pairs the layout picks, RANSAC for what it misplaced, classical-sparse
@@ -595,19 +601,19 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   r.num_pair_registrations = pairs.size();
   const int n = static_cast<int>(scans.size());
   const int tied = tied_to_reference(r, n, options.reference);
-  const auto confirmed = std::count_if(r.edges.begin(), r.edges.end(), [](const PairEdge& e) { return e.accepted; });
-  const bool few_confirmed = !pairs.empty() && double(confirmed) < options.min_confirmed_fraction * double(pairs.size());
-  // Only for a layout ICP mostly confirms. The sample room from its saved FUSER layout
-  // (tests/data): 4 of 18 edges accepted, 4 scans tied to each other and 2 to the reference;
+  // Only where one group holds most scans. The sample room from its saved FUSER layout
+  // (tests/data): 4 scans tied to each other, 2 to the reference, 4 of 18 edges accepted;
   // registered from the 4, two scans ended 88 deg off, where classical-sparse registers all.
-  if (tied < options.min_tied_fraction * n && reference_isolated && !few_confirmed &&
-      largest_tied_component(r, n) >= options.min_tied_fraction * n) {
+  const int largest = largest_tied_component(r, n);
+  if (tied < options.min_tied_fraction * n && reference_isolated && largest >= options.min_tied_fraction * n &&
+      2 * largest > n) {
     *reference_isolated = true;
     return r;
   }
   sparse_instead = tied < options.min_tied_fraction * n;
   if (sparse_instead) return register_sparse_instead(scans, r, tied, options, preprocessed);
-  if (few_confirmed)
+  const auto confirmed = std::count_if(r.edges.begin(), r.edges.end(), [](const PairEdge& e) { return e.accepted; });
+  if (!pairs.empty() && double(confirmed) < options.min_confirmed_fraction * double(pairs.size()))
     doubt = "ICP from " + options.layout_name + " gave consistent edges on only " + std::to_string(confirmed) +
             " of the " + std::to_string(pairs.size()) + " pairs it picked";
   if (options.fallback_candidates <= 0 || tied == n) return r;
@@ -777,16 +783,13 @@ int registered_count(const AlignResult& r) {
 int best_connected_scan(const std::vector<Cloud>& scans, const PoseList& layout, const AlignResult& r,
                         const LayoutRefineOptions& options) {
   const int n = static_cast<int>(scans.size());
-  const std::vector<int> label = accepted_components(r, n);
-  std::map<int, int> size;
-  for (int v = 0; v < n; ++v) ++size[label[v]];
-  int largest = 0;
-  for (const auto& [comp, k] : size) largest = std::max(largest, k);
+  const std::vector<int> size = tied_component_sizes(r, n);
+  const int largest = largest_tied_component(r, n);
   const auto overlap = layout_overlap(scans, layout, pair_options(options));
   int best = -1;
   double most = -1.0;
   for (std::size_t i = 0; i < scans.size(); ++i) {
-    if (!is_valid_pose(layout[i]) || size[label[i]] < largest) continue;
+    if (!is_valid_pose(layout[i]) || size[i] < largest) continue;
     double sum = 0.0;
     for (std::size_t j = 0; j < scans.size(); ++j)
       if (j != i) sum += overlap[i][j];
@@ -818,7 +821,7 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   const int first_count = reference_isolated ? tied_to_reference(r, n, ref) : registered_count(r);
   if (n < 3 || 2 * first_count >= n) return reference_isolated ? handed_over(r, r.num_pair_registrations) : r;
   // The reference is tied to few scans (held-out 900000222 from its true poses: scan 0 to none,
-  // 6 of the other 7 to each other; 900000319 from FUSER's layout, 5-12 deg off: scan 0 to none,
+  // 6 of the other 7 to each other; 900000319 from FUSER's layout, up to 12 deg off: scan 0 to none,
   // the others to each other, where classical-sparse then registered 5 scans 99-124 deg off), and
   // poses are relative to it, so the rest would stay unregistered. Registered from the
   // best-connected scan instead, the result is put in the reference's frame by the reference's

@@ -38,8 +38,9 @@ struct LayoutRefineOptions {
   /// If ICP from the layout ties fewer than this fraction of the scans to the reference, the
   /// layout is judged unreliable (a weak prior, or scans unlike its training data) and the scans
   /// are registered by the classical sparse pipeline instead (reported in warnings); 0 = never.
-  /// Unless its edges tie this fraction to each other: then only the reference is cut off, and the
-  /// scans are registered from one of the tied ones (see refine_layout).
+  /// Unless its edges tie this fraction, and more than half, of the scans to each other: then only
+  /// the reference is cut off, and the scans are registered from one of the tied ones (see
+  /// refine_layout).
   double min_tied_fraction = 0.5;
   /// If the synchronisation accepts ICP edges on fewer than this fraction of the pairs the layout
   /// picked, the result is doubtful (the layout tied the scans, but mostly into wrong minima):
@@ -71,10 +72,11 @@ struct LayoutRefineOptions {
 /// ICP cannot tie together at all (see min_tied_fraction) hands over to classical-sparse; one it
 /// ties mostly by inconsistent edges is checked against classical-sparse (min_confirmed_fraction).
 /// If the result registers fewer than half of the scans, or the layout's ICP edges tie
-/// min_tied_fraction of them to each other but not to the reference, the scans are registered
-/// again from the scan the layout overlaps most with the others (among the largest group ICP
-/// tied), and that result is returned when it registers more, in the reference's frame: by the
-/// reference's ICP edges, or by its layout pose where it has none (reported in warnings).
+/// min_tied_fraction (and more than half) of them to each other but not to the reference, the
+/// scans are registered again from the scan the layout overlaps most with the others (among the
+/// largest group ICP tied), and that result is returned when it registers more, in the
+/// reference's frame: by the reference's ICP edges, or by its layout pose where it has none
+/// (reported in warnings).
 /// result.num_pair_registrations = ICP pairs of both rounds + fallback RANSAC pairs (+ the sparse
 /// graph's pairs).
 AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layout,
