@@ -1,8 +1,8 @@
 #!/usr/bin/python3
 """Prints the README's benchmark table (RR % / median RE deg / median TE cm / CPU s (#pairs)) from
 one or more bench/run summary.json files; a later file's runs replace an earlier one's (except
-where the later run was skipped or failed).
-  bench/readme_table.py [--datasets a,b,...] bench/results/<run>/summary.json [more summary.json ...]"""
+where the later run was skipped or failed). --datasets / --methods keep only those columns / rows.
+  bench/readme_table.py [--datasets a,b,...] [--methods a,b,...] bench/results/<run>/summary.json [more ...]"""
 import json
 import sys
 
@@ -22,14 +22,19 @@ def cell(run):
 
 
 def main(argv):
-    only = None
-    if argv[:1] == ["--datasets"]:
-        only, argv = argv[1].split(","), argv[2:]
+    only, only_methods = None, None
+    while argv[:1] in (["--datasets"], ["--methods"]) and len(argv) >= 3:
+        if argv[0] == "--datasets":
+            only = argv[1].split(",")
+        else:
+            only_methods = argv[1].split(",")
+        argv = argv[2:]
     paths = argv
     runs, datasets, methods = {}, [], []
     for p in paths:
         for r in json.load(open(p))["runs"]:
-            if r["dataset"].startswith("scaling") or (only and r["dataset"] not in only):
+            if r["dataset"].startswith("scaling") or (only and r["dataset"] not in only) or \
+                    (only_methods and r["method"] not in only_methods):
                 continue
             key = (r["dataset"], r["method"])
             if r["status"] == "ok" or key not in runs:  # a later skip keeps an earlier result
@@ -47,6 +52,6 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2 or sys.argv[1:2] == ["--datasets"] and len(sys.argv) < 4:
+    if len(sys.argv) < 2 or sys.argv[1] in ("--datasets", "--methods") and len(sys.argv) < 4:
         sys.exit(__doc__)
     main(sys.argv[1:])
