@@ -604,11 +604,12 @@ AlignResult refine_from_layout(const std::vector<Cloud>& scans, const PoseList& 
   // Only where one group holds most scans. The sample room from its saved FUSER layout
   // (tests/data): 4 scans tied to each other, 2 to the reference, 4 of 18 edges accepted;
   // registered from the 4, two scans ended 88 deg off, where classical-sparse registers all.
-  const int largest = largest_tied_component(r, n);
-  if (tied < options.min_tied_fraction * n && reference_isolated && largest >= options.min_tied_fraction * n &&
-      2 * largest > n) {
-    *reference_isolated = true;
-    return r;
+  if (tied < options.min_tied_fraction * n && reference_isolated) {
+    const int largest = largest_tied_component(r, n);
+    if (largest >= options.min_tied_fraction * n && 2 * largest > n) {
+      *reference_isolated = true;
+      return r;
+    }
   }
   sparse_instead = tied < options.min_tied_fraction * n;
   if (sparse_instead) return register_sparse_instead(scans, r, tied, options, preprocessed);
@@ -784,7 +785,7 @@ int best_connected_scan(const std::vector<Cloud>& scans, const PoseList& layout,
                         const LayoutRefineOptions& options) {
   const int n = static_cast<int>(scans.size());
   const std::vector<int> size = tied_component_sizes(r, n);
-  const int largest = largest_tied_component(r, n);
+  const int largest = *std::max_element(size.begin(), size.end());
   const auto overlap = layout_overlap(scans, layout, pair_options(options));
   int best = -1;
   double most = -1.0;
@@ -810,16 +811,17 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   AlignResult r = refine_layout_at_reference(scans, layout, options, preprocessed, &reference_isolated);
   const int n = static_cast<int>(scans.size());
   const int ref = options.reference;
-  // What refine_from_layout would have done with r had the reference not been isolated.
-  auto handed_over = [&](const AlignResult& first, std::size_t spent) {
-    AlignResult s = register_sparse_instead(scans, first, tied_to_reference(first, n, ref), options, preprocessed);
-    s.num_pair_registrations += spent - first.num_pair_registrations;
-    if (options.reselect_round) s = reselect_and_refine(scans, s, options, preprocessed);
-    return without_repeated_warnings(std::move(s));
+  // Where registering from a tied scan does not apply after all (no anchor, or it registers no
+  // more), the isolated layout is handed over as refine_from_layout would have: the same first
+  // pass again (its preprocessing cached), then classical-sparse.
+  auto handed_over = [&](std::size_t spent) {
+    AlignResult s = refine_layout_at_reference(scans, layout, options, preprocessed);
+    s.num_pair_registrations += spent;
+    return s;
   };
   // An isolated reference's first pass keeps the untied scans at their layout poses.
   const int first_count = reference_isolated ? tied_to_reference(r, n, ref) : registered_count(r);
-  if (n < 3 || 2 * first_count >= n) return reference_isolated ? handed_over(r, r.num_pair_registrations) : r;
+  if (n < 3 || 2 * first_count >= n) return reference_isolated ? handed_over(r.num_pair_registrations) : r;
   // The reference is tied to few scans (held-out 900000222 from its true poses: scan 0 to none,
   // 6 of the other 7 to each other; 900000319 from FUSER's layout, up to 12 deg off: scan 0 to none,
   // the others to each other, where classical-sparse then registered 5 scans 99-124 deg off), and
@@ -827,13 +829,13 @@ AlignResult refine_layout(const std::vector<Cloud>& scans, const PoseList& layou
   // best-connected scan instead, the result is put in the reference's frame by the reference's
   // own edges if it has them, else by its layout pose.
   const int anchor = best_connected_scan(scans, layout, r, options);
-  if (anchor < 0 || anchor == ref) return reference_isolated ? handed_over(r, r.num_pair_registrations) : r;
+  if (anchor < 0 || anchor == ref) return reference_isolated ? handed_over(r.num_pair_registrations) : r;
   LayoutRefineOptions o = options;
   o.reference = anchor;
   AlignResult a = refine_layout_at_reference(scans, layout, o, preprocessed);
   a.num_pair_registrations += r.num_pair_registrations;
   if (registered_count(a) <= first_count) {
-    if (reference_isolated) return handed_over(r, a.num_pair_registrations);
+    if (reference_isolated) return handed_over(a.num_pair_registrations);
     r.num_pair_registrations = a.num_pair_registrations;
     return r;
   }
