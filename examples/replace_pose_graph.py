@@ -2,14 +2,16 @@
 """Replace the pose-graph stage of a SLAM pipeline with pcl_fuser.
 
 Input: a SLAM export folder with the keyframe scans (scan_*.ply, or *.ply / *.pcd, sorted by
-name, each in its sensor frame) and the front end's odometry as a TUM trajectory (one line per
-scan, in the same order; default trajectory.tum). The default method registers the scans
+name, each in its sensor frame) and the front end's odometry, one pose per scan in the same order:
+a TUM trajectory (default trajectory.tum) or a KITTI pose file (--trajectory poses_kitti.txt, as
+KISS-ICP writes; 12 values a line, any extension but .tum). The default method registers the scans
 globally (the odometry is not needed: loop closures come for free); `--method icp` refines the
 odometry itself (ICP on the pairs it says overlap, RANSAC only for the scans it misplaced; no
 learned weights). The result is put into the odometry's world frame at the first scan, so it
 replaces the optimised trajectory of the original back end.
 
-Output (in --output): trajectory.tum (refined, original timestamps), poses.txt (named poses),
+Output (in --output): trajectory.tum (refined, original timestamps) or, for KITTI input,
+trajectory_kitti.txt (refined, KITTI layout), poses.txt (named poses),
 pose_graph.g2o and pose_graph.json (nodes + the measured pair constraints with information
 matrices, for an optimiser of your own), and a per-scan report of the correction.
 
@@ -31,7 +33,11 @@ parser.add_argument("--output", type=Path, default=Path("refined"))
 args = parser.parse_args()
 
 names, clouds = pcl_fuser.load_scan_folder(args.folder)
-stamps, odometry = pcl_fuser.read_tum(args.folder / args.trajectory)
+kitti = not args.trajectory.lower().endswith(".tum")
+if kitti:
+    _, odometry = pcl_fuser.read_poses(args.folder / args.trajectory)  # no names: matched by order
+else:
+    stamps, odometry = pcl_fuser.read_tum(args.folder / args.trajectory)
 if len(odometry) != len(clouds):
     raise SystemExit(f"{len(clouds)} scans but {len(odometry)} odometry poses")
 
@@ -51,7 +57,10 @@ for i, name in enumerate(names):
     print(f"{name}: corrected by {angle:6.2f} deg, {np.linalg.norm(delta[:3, 3]):.3f} m")
 
 args.output.mkdir(parents=True, exist_ok=True)
-pcl_fuser.write_tum(args.output / "trajectory.tum", refined, stamps)
+if kitti:
+    pcl_fuser.write_kitti(args.output / "trajectory_kitti.txt", refined)
+else:
+    pcl_fuser.write_tum(args.output / "trajectory.tum", refined, stamps)
 pcl_fuser.write_poses(args.output / "poses.txt", names, refined)
 # The edges are relative (T_ij maps scan j into scan i), so they hold in any world frame.
 pcl_fuser.write_poses(args.output / "pose_graph.g2o", names, refined, result.edges)

@@ -345,6 +345,10 @@ PYBIND11_MODULE(_pcl_fuser, m) {
         },
         py::arg("path"), py::arg("poses"), py::arg("timestamps") = std::vector<double>{});
 
+  m.def("write_kitti",
+        [](const std::string& path, const py::handle& poses) { write_kitti(path, array_to_poses(poses, "poses")); },
+        py::arg("path"), py::arg("poses"));
+
   m.def("evaluate",
         [](const py::handle& pred, const py::handle& gt, const py::handle& clouds) {
           const PoseList p = array_to_poses(pred, "pred_poses");

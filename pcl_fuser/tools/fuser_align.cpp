@@ -60,10 +60,10 @@ int main(int argc, char** argv) {
     cli::ArgParser args("fuser_align", "register N partially overlapping scans into one common frame");
     args.option("method", "NAME", "fuser+icp | fuser | fuser-df | classical-full | classical-sparse | icp",
                 AlignOptions{}.method)
-        .option("init", "FILE", "initial poses to refine (method icp): .txt .log .tum .json .g2o, by scan name")
+        .option("init", "FILE", "initial poses to refine (method icp): .txt .log .tum .json .g2o .kitti, by scan name or order")
         .option("model", "FILE", "FUSER prior weights (.safetensors); default: the shipped model")
         .option("surrogate", "FILE", "FUSER-DF surrogate weights; default: the shipped model")
-        .option("out", "FILE", "write poses; format by extension: .txt .log .tum .json .g2o")
+        .option("out", "FILE", "write poses; format by extension: .txt .log .tum .json .g2o .kitti")
         .option("gt", "FILE", "ground-truth poses: print the accuracy table (with the identity baseline)")
         .option("reference", "K", "gauge: scan K gets the identity pose", "0")
         .option("threads", "N", "worker threads, 0 = all cores", "0")

@@ -41,7 +41,7 @@ nlohmann::json poses_json(const PoseList& poses) {
 int run(int argc, char** argv) {
   cli::ArgParser args("fuser_eval", "Scores predicted scan poses against a data folder's ground truth (and the identity baseline).");
   args.option("data", "DIR", "data folder: scans + poses.txt (ground truth)", "", true)
-      .option("pred", "FILE", "predicted poses (.txt .log .tum .json .g2o)", "", true)
+      .option("pred", "FILE", "predicted poses (.txt .log .tum .json .g2o .kitti)", "", true)
       .option("json", "OUT", "also write the metrics (both columns, every pair) as JSON")
       .option("reference", "K", "gauge of the poses written to --json: T_K = I", "0")
       .flag("quiet", "do not print the table")

@@ -41,6 +41,7 @@ __all__ = [
     "read_tum",
     "register",
     "write_ply",
+    "write_kitti",
     "write_poses",
     "write_tum",
     "__version__",
@@ -315,9 +316,10 @@ def load_scan_folder(path: str) -> Tuple[List[str], List[np.ndarray]]:
 
 
 def read_poses(path: str) -> Tuple[List[str], np.ndarray]:
-    """Reads a pose file (.txt, .log, .tum, .json, .g2o by extension): (names, (N, 4, 4) poses).
+    """Reads a pose file (.txt, .log, .tum, .json, .g2o, .kitti by extension): (names, (N, 4, 4) poses).
 
-    names is empty for formats without names (.tum, .log, .g2o). Missing poses are NaN-filled.
+    names is empty for formats without names (.tum, .log, .g2o, .kitti, and a .txt in the KITTI
+    layout: 12 numbers a line). Missing poses are NaN-filled.
     """
     d = _pcl_fuser.read_poses(str(path))
     return list(d["names"]), d["poses"]
@@ -354,6 +356,13 @@ def write_tum(path: str, poses: np.ndarray, timestamps: Optional[Sequence[float]
     """Writes a TUM trajectory; timestamps default to the scan index."""
     _pcl_fuser.write_tum(str(path), np.asarray(poses, dtype=np.float64),
                          [] if timestamps is None else [float(t) for t in timestamps])
+
+
+def write_kitti(path: str, poses: np.ndarray) -> None:
+    """Writes a KITTI odometry pose file (12 row-major values of the 3x4 [R | t] a line, scan ->
+    world) under any extension, e.g. KITTI's `poses/00.txt` or a KISS-ICP `*_poses_kitti.txt`
+    (read_poses reads it back from `.txt` or `.kitti`)."""
+    _pcl_fuser.write_kitti(str(path), np.asarray(poses, dtype=np.float64))
 
 
 def evaluate(pred_poses: np.ndarray, gt_poses: np.ndarray,

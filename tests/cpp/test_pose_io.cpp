@@ -322,6 +322,62 @@ TEST(PoseTum, KnownLineAndErrors) {
   EXPECT_NE(file_error_of([&] { read_tum(f); }).find("8 columns"), std::string::npos);
 }
 
+// --- KITTI ---------------------------------------------------------------------------------------
+TEST(PoseKitti, RoundTripAndTheSameFileAsTxt) {
+  TempDir dir;
+  PoseList poses = random_poses(4, 13);
+  poses[2] = invalid_pose();
+  write_poses(dir.file("p.kitti"), {}, poses);
+  const PoseFileData d = read_poses(dir.file("p.kitti"));
+  EXPECT_TRUE(d.names.empty());
+  expect_same_poses(d.poses, poses, 1e-15);
+  // KITTI's poses/NN.txt and KISS-ICP's *_poses_kitti.txt are .txt files: recognised by 12 columns.
+  std::filesystem::copy_file(dir.file("p.kitti"), dir.file("p.txt"));
+  const PoseFileData t = read_poses(dir.file("p.txt"));
+  EXPECT_TRUE(t.names.empty());
+  expect_same_poses(t.poses, poses, 1e-15);
+  EXPECT_EQ(poses_for_scans(t, {"a", "b", "c", "d"}).size(), 4u);  // by order
+}
+
+TEST(PoseKitti, KnownLinesUnnamed4x4AndErrors) {
+  TempDir dir;
+  const std::string f = dir.file("k.txt");
+  // KITTI odometry sequence 00, frames 0 and 1 (camera 0 -> world).
+  write_text(f,
+             "1.000000e+00 9.043680e-12 2.326809e-11 5.551115e-17 9.043683e-12 1.000000e+00 2.392370e-10 "
+             "3.330669e-16 2.326810e-11 2.392370e-10 9.999999e-01 -4.440892e-16\n"
+             "9.999978e-01 5.272628e-04 -2.066935e-03 -4.690294e-02 -5.296506e-04 9.999992e-01 "
+             "-1.154865e-03 -2.839928e-02 2.066324e-03 1.155958e-03 9.999971e-01 8.586941e-01\n");
+  const PoseFileData d = read_poses(f);
+  ASSERT_EQ(d.poses.size(), 2u);
+  EXPECT_NEAR(d.poses[1](2, 3), 0.8586941, 1e-12);
+  EXPECT_NEAR(d.poses[1](0, 2), -2.066935e-03, 1e-6);
+  EXPECT_EQ(d.poses[1](3, 3), 1.0);
+  EXPECT_TRUE(se3::is_rotation(d.poses[1].topLeftCorner<3, 3>(), 1e-12));
+
+  write_text(f, "1 0 0 1 0 1 0 2 0 0 1 3 0 0 0 1\n1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n");  // 4x4, no names
+  const PoseFileData m = read_poses(f);
+  ASSERT_EQ(m.poses.size(), 2u);
+  EXPECT_TRUE(m.names.empty());
+  EXPECT_EQ(m.poses[0](1, 3), 2.0);
+
+  // Every line follows the first one's layout.
+  write_text(f, "1 0 0 0 0 1 0 0 0 0 1 0\nscan_1 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n");
+  std::string msg = file_error_of([&] { read_poses(f); });
+  EXPECT_NE(msg.find("line 2"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("KITTI"), std::string::npos) << msg;
+  write_text(f, "1 0 0 0 0 1 0 0 0 0 1\n");  // 11 numbers
+  msg = file_error_of([&] { read_poses(f); });
+  EXPECT_NE(msg.find("12 (KITTI"), std::string::npos) << msg;
+  write_text(f, "1 0 0 0 0 1 0 0 0 0 2 0\n");
+  EXPECT_NE(file_error_of([&] { read_poses(f); }).find("not a rotation"), std::string::npos);
+  const std::string k = dir.file("k.kitti");
+  write_text(k, "1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n");
+  EXPECT_NE(file_error_of([&] { read_poses(k); }).find("expected 12 columns"), std::string::npos);
+  write_text(k, "1 0 0 0 0 1 0 0 0 0 1 nan\n");
+  EXPECT_NE(file_error_of([&] { read_poses(k); }).find("non-finite"), std::string::npos);
+}
+
 // --- Open3D PoseGraph JSON -----------------------------------------------------------------------
 TEST(PoseOpen3D, RoundTripWithEdges) {
   TempDir dir;
@@ -487,6 +543,7 @@ TEST(PoseFiles, UnknownExtension) {
   EXPECT_THROW(read_poses("x.csv"), InvalidInput);
   EXPECT_THROW(write_poses("x", {}, {}), InvalidInput);
   EXPECT_EQ(pose_format_from_path("a/B.JSON"), PoseFormat::Open3DJson);
+  EXPECT_EQ(pose_format_from_path("00.KITTI"), PoseFormat::Kitti);
 }
 
 TEST(PoseFiles, PosesForScans) {

@@ -1,7 +1,8 @@
-// libFuzzer harness: the pose file readers (text, 3DMatch .log, TUM, Open3D JSON, g2o). The
-// first input byte picks the reader, the rest is the file. The readers take paths, so the bytes
-// go into an in-memory file (memfd, read back through /proc/self/fd/N; a /tmp file where memfd
-// is unavailable). Exceptions other than InvalidInput (FileError is one) are findings.
+// libFuzzer harness: the pose file readers (text, with its KITTI and unnamed 4x4 layouts; 3DMatch
+// .log, TUM, Open3D JSON, g2o). The first input byte picks the reader, the rest is the file. The
+// readers take paths, so the bytes go into an in-memory file (memfd, read back through
+// /proc/self/fd/N; a /tmp file where memfd is unavailable). Exceptions other than InvalidInput
+// (FileError is one) are findings.
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <unistd.h>

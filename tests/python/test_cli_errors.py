@@ -209,6 +209,19 @@ def test_icp_refines_the_initial_poses_of_init(scans, tmp_path):
     assert np.abs(got[:3, :3] - truth[:3, :3]).max() < 0.01, got
     init.write_text("other_000 " + " ".join(map(str, np.eye(4).ravel())) + "\n")
     expect_error(run("--method", "icp", "--init", init, "--quiet", scans), str(init), "no initial pose for any scan")
+    # A KITTI / KISS-ICP pose file (12 values a line, no names: by order), in and out.
+    kitti = tmp_path / "poses_kitti.txt"
+    kitti.write_text("\n".join(" ".join(map(str, T[:3].ravel())) for T in (np.eye(4), start)) + "\n")
+    out = tmp_path / "refined.kitti"
+    p = run("--method", "icp", "--init", kitti, "--threads", "2", "--quiet", "--out", out, scans)
+    assert p.returncode == 0, p.stderr
+    rows = [line.split() for line in out.read_text().splitlines()]
+    assert [len(r) for r in rows] == [12, 12], rows
+    got = np.vstack([np.array(rows[1], dtype=float).reshape(3, 4), [0, 0, 0, 1]])
+    assert np.linalg.norm(got[:3, 3] - truth[:3, 3]) < 0.01, got
+    assert np.abs(got[:3, :3] - truth[:3, :3]).max() < 0.01, got
+    kitti.write_text(" ".join(map(str, np.eye(4)[:3].ravel())) + "\n")  # one pose for two scans
+    expect_error(run("--method", "icp", "--init", kitti, "--quiet", scans), str(kitti), "1 poses and no names")
 
 
 def test_failed_outputs_leave_no_partial_file(scans, tmp_path):

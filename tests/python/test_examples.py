@@ -106,6 +106,17 @@ def test_replace_pose_graph_py(folder, tmp_path):
         names, poses = pcl_fuser.read_poses(out_dir / "poses.txt")
         assert names == ["scan_000", "scan_004", "scan_009"]
 
+    # The same odometry as a KISS-ICP / KITTI pose file (12 values a line): refined the same way,
+    # written back in that layout.
+    pcl_fuser.write_kitti(d / "poses_kitti.txt", odometry)
+    out_dir = tmp_path / "refined_kitti"
+    run([sys.executable, str(REPO / "examples" / "replace_pose_graph.py"), str(d), "--method", "icp",
+         "--trajectory", "poses_kitti.txt", "--voxel", "0.05", "--output", str(out_dir)])
+    assert len((out_dir / "trajectory_kitti.txt").read_text().split("\n")[0].split()) == 12
+    names, refined_kitti = pcl_fuser.read_poses(out_dir / "trajectory_kitti.txt")
+    assert names == []
+    np.testing.assert_allclose(refined_kitti, refined, atol=1e-6)  # refined: the icp run's TUM output
+
 
 def test_align_folder_cpp(folder):
     exe = Path(os.environ.get("PCL_FUSER_BIN_DIR", REPO / "build" / "bin")) / "example_align_folder"

@@ -67,6 +67,21 @@ Pose checked_pose_rowmajor(const std::string& path, const std::string& where, co
   return se3::make_pose(R, T.topRightCorner<3, 1>());
 }
 
+// A 3x4 matrix from 12 row-major values (KITTI): all NaN -> invalid; else as checked_pose_rowmajor.
+Pose checked_pose_3x4(const std::string& path, const std::string& where, const double* v) {
+  if (all_nan(v, 12)) return invalid_pose();
+  double m[16] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1};
+  std::copy(v, v + 12, m);
+  return checked_pose_rowmajor(path, where, m);
+}
+
+// One KITTI record (12 tokens, 3x4 row-major).
+Pose kitti_pose(const std::string& path, std::size_t line_no, const std::vector<std::string_view>& tok) {
+  double v[12];
+  parse_numbers(path, line_no, tok, 0, 12, v);
+  return checked_pose_3x4(path, at_line(line_no), v);
+}
+
 // Translation + quaternion (x, y, z, w) -> pose; all NaN -> invalid.
 Pose checked_pose_quat(const std::string& path, const std::string& where, const double* v) {
   if (all_nan(v, 7)) return invalid_pose();
@@ -162,8 +177,9 @@ PoseFormat pose_format_from_path(const std::string& path) {
   if (ext == ".tum") return PoseFormat::Tum;
   if (ext == ".json") return PoseFormat::Open3DJson;
   if (ext == ".g2o") return PoseFormat::G2o;
+  if (ext == ".kitti") return PoseFormat::Kitti;
   throw InvalidInput(path + ": unknown pose file extension '" + ext +
-                     "' (supported: .txt .log .tum .json .g2o)");
+                     "' (supported: .txt .log .tum .json .g2o .kitti)");
 }
 
 namespace {
@@ -174,6 +190,7 @@ PoseFileData read_poses_of_format(const std::string& path) {
     case PoseFormat::Tum: return read_tum(path);
     case PoseFormat::Open3DJson: return read_open3d_pose_graph(path);
     case PoseFormat::G2o: return read_g2o(path);
+    case PoseFormat::Kitti: return read_kitti(path);
   }
   throw InvalidInput(path + ": unknown pose format");
 }
@@ -195,6 +212,7 @@ void write_poses(const std::string& path, const std::vector<std::string>& names,
     case PoseFormat::Tum: write_tum(path, poses); return;
     case PoseFormat::Open3DJson: write_open3d_pose_graph(path, poses, edges, names); return;
     case PoseFormat::G2o: write_g2o(path, poses, edges); return;
+    case PoseFormat::Kitti: write_kitti(path, poses); return;
   }
 }
 
@@ -233,14 +251,57 @@ PoseList poses_for_scans(const PoseFileData& file, const std::vector<std::string
 }
 
 // --- ours (.txt) -------------------------------------------------------------------------------
+namespace {
+// The layouts a .txt pose file may have; its first record decides, the others must follow.
+enum class TextLayout { Named, Kitti, Unnamed4x4 };
+
+const char* describe(TextLayout layout) {
+  switch (layout) {
+    case TextLayout::Named: return "17 columns: name + 16 matrix entries";
+    case TextLayout::Kitti: return "12 columns: a KITTI pose file, 3x4 row-major";
+    case TextLayout::Unnamed4x4: return "16 columns: a 4x4 row-major matrix without name";
+  }
+  return "";
+}
+
+TextLayout text_layout(const std::vector<std::string_view>& tok) {
+  double first;
+  if (!io::parse_double(tok[0], first)) return TextLayout::Named;  // a name; checked for 17 columns
+  if (tok.size() == 12) return TextLayout::Kitti;
+  if (tok.size() == 16) return TextLayout::Unnamed4x4;
+  return TextLayout::Named;
+}
+
+std::size_t columns(TextLayout layout) {
+  return layout == TextLayout::Kitti ? 12 : layout == TextLayout::Unnamed4x4 ? 16 : 17;
+}
+}  // namespace
+
 PoseFileData read_pose_text(const std::string& path) {
   PoseFileData data;
   std::set<std::string> seen;
+  bool first = true;
+  TextLayout layout = TextLayout::Named;
   for_each_record(path, [&](std::size_t ln, const std::vector<std::string_view>& tok) {
-    if (tok.size() != 17)
-      throw FileError(path, at_line(ln) + "expected 17 columns (name + 16 matrix entries), got " +
-                                std::to_string(tok.size()));
+    if (first) layout = text_layout(tok);
+    if (tok.size() != columns(layout)) {
+      if (first)
+        throw FileError(path, at_line(ln) + "expected 17 columns (name + 16 matrix entries), 12 (KITTI: 3x4 "
+                                            "row-major) or 16 (a 4x4 without name), got " + std::to_string(tok.size()));
+      throw FileError(path, at_line(ln) + std::to_string(tok.size()) + " columns, but the first pose line has " +
+                                describe(layout));
+    }
+    first = false;
     double v[16];
+    if (layout == TextLayout::Kitti) {
+      data.poses.push_back(kitti_pose(path, ln, tok));
+      return;
+    }
+    if (layout == TextLayout::Unnamed4x4) {
+      parse_numbers(path, ln, tok, 0, 16, v);
+      data.poses.push_back(checked_pose_rowmajor(path, at_line(ln), v));
+      return;
+    }
     parse_numbers(path, ln, tok, 1, 16, v);
     std::string name(tok[0]);
     if (!seen.insert(name).second) throw FileError(path, at_line(ln) + "duplicate scan name '" + name + "'");
@@ -394,6 +455,30 @@ void write_3dmatch_log_pairs(const std::string& path, const std::vector<PairEdge
   for (const PairEdge& e : edges) {
     check_edge(path, e, num_scans);
     append_log_entry(out, e.i, e.j, num_scans, e.T_ij);
+  }
+  io::write_file_atomic(path, out);
+}
+
+// --- KITTI odometry (.kitti) ----------------------------------------------------------------------
+PoseFileData read_kitti(const std::string& path) {
+  PoseFileData data;
+  for_each_record(path, [&](std::size_t ln, const std::vector<std::string_view>& tok) {
+    if (tok.size() != 12)
+      throw FileError(path, at_line(ln) + "expected 12 columns (KITTI: r00 r01 r02 t0 r10 r11 r12 t1 r20 r21 r22 t2), got " +
+                                std::to_string(tok.size()));
+    data.poses.push_back(kitti_pose(path, ln, tok));
+  });
+  return data;
+}
+
+void write_kitti(const std::string& path, const PoseList& poses) {
+  std::string out;
+  for (const Pose& T : poses) {
+    for (int k = 0; k < 12; ++k) {
+      if (k) out += ' ';
+      out += is_valid_pose(T) ? io::format_double(T(k / 4, k % 4)) : "nan";
+    }
+    out += "\n";
   }
   io::write_file_atomic(path, out);
 }

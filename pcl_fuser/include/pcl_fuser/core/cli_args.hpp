@@ -19,7 +19,7 @@
 //   --model FILE    prior weights (.safetensors); default: the shipped model.
 //   --surrogate FILE  FUSER-DF surrogate weights; default: the shipped one.
 //   --out FILE      write the poses (gauge-fixed to --reference); format by extension
-//                   (.txt .log .tum .json .g2o, pose_io.hpp); .json and .g2o also get the edges.
+//                   (.txt .log .tum .json .g2o .kitti, pose_io.hpp); .json and .g2o also get the edges.
 //                   Without --out the poses go to stdout in the .txt format.
 //   --gt FILE       ground truth (any pose format); prints the metrics table (metrics.hpp).
 //                   A data folder's poses.txt is not used unless given here.

@@ -7,7 +7,12 @@
 //
 // Formats, chosen by extension in read_poses / write_poses:
 //   .txt   ours: one line a scan, `name r00 r01 r02 t0 r10 r11 r12 t1 r20 r21 r22 t2 0 0 0 1`.
-//          '#' starts a comment. Names must be unique and contain no whitespace.
+//          '#' starts a comment. Names must be unique and contain no whitespace. Reading also
+//          takes lines without names, matched to the scans by order: 12 numbers (the KITTI
+//          odometry layout, 3x4 row-major, as KITTI's poses/NN.txt and KISS-ICP's *_kitti.txt)
+//          or 16 (a 4x4 row-major matrix). The first line decides; every line must follow it.
+//   .kitti KITTI odometry: one line a scan, `r00 r01 r02 t0 r10 r11 r12 t1 r20 r21 r22 t2`
+//          (scan -> world, as ours), no names: order defines the scan.
 //   .log   3DMatch: entries `i j n` + 4 lines of a 4x4 matrix M that maps fragment j into
 //          fragment i (p_i = M p_j, i.e. M = T_i^-1 T_j); n = number of fragments.
 //          Reading gives every entry as an edge (normalised to i < j) and global poses by
@@ -67,9 +72,9 @@ struct PoseFileData {
   std::string path;                ///< the file read_poses read (for messages); empty otherwise
 };
 
-enum class PoseFormat { Text, Log3DMatch, Tum, Open3DJson, G2o };
+enum class PoseFormat { Text, Log3DMatch, Tum, Open3DJson, G2o, Kitti };
 
-/// Format from the file extension (.txt .log .tum .json .g2o, case-insensitive); InvalidInput
+/// Format from the file extension (.txt .log .tum .json .g2o .kitti, case-insensitive); InvalidInput
 /// naming the supported extensions otherwise.
 PoseFormat pose_format_from_path(const std::string& path);
 
@@ -77,7 +82,7 @@ PoseFormat pose_format_from_path(const std::string& path);
 PoseFileData read_poses(const std::string& path);
 
 /// Writes any supported format (by extension). names: required (one per pose) for .txt, optional
-/// otherwise (kept in .json only). edges: kept by .json and .g2o; ignored by .txt, .tum and .log
+/// otherwise (kept in .json only). edges: kept by .json and .g2o; ignored by .txt, .tum, .kitti and .log
 /// (use write_3dmatch_log_pairs for a pair log).
 void write_poses(const std::string& path, const std::vector<std::string>& names,
                  const PoseList& poses, const std::vector<PairEdge>& edges = {});
@@ -98,6 +103,9 @@ PoseFileData read_3dmatch_log(const std::string& path);
 void write_3dmatch_log(const std::string& path, const PoseList& poses);
 void write_3dmatch_log_pairs(const std::string& path, const std::vector<PairEdge>& edges,
                              std::size_t num_scans);
+
+PoseFileData read_kitti(const std::string& path);
+void write_kitti(const std::string& path, const PoseList& poses);
 
 PoseFileData read_tum(const std::string& path);
 void write_tum(const std::string& path, const PoseList& poses,
