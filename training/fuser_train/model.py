@@ -13,6 +13,7 @@ import torch.nn.functional as F
 
 from .batch import ModelBatch
 from .config import ModelConfig
+from .precision import Linear, bf16_enabled, bmm, matmul
 from .se3 import rotation_from_9d
 from .sparse import SparseConv
 
@@ -105,11 +106,11 @@ def group_attention(q, k, v, layout: GroupLayout):
         if qg.shape[0] == 0:
             continue
         qh, kh, vh = qg.transpose(0, 1), kg.transpose(0, 1), vg.transpose(0, 1)  # [H, L, hd]
-        if _HAS_SDPA:
+        if _HAS_SDPA and not bf16_enabled():
             o = F.scaled_dot_product_attention(qh, kh, vh)
-        else:
-            s = torch.bmm(qh, kh.transpose(1, 2)).mul_(hd ** -0.5)
-            o = torch.bmm(torch.softmax(s, dim=-1), vh)
+        else:  # bf16 products: scores, softmax and output in float32 (precision.py)
+            s = bmm(qh, kh.transpose(1, 2)).mul_(hd ** -0.5)
+            o = bmm(torch.softmax(s, dim=-1), vh)
         outs.append(o.transpose(0, 1).reshape(qg.shape[0], H * hd))
     return torch.cat(outs, 0) if outs else q.new_zeros(0, H * hd)
 
@@ -130,12 +131,12 @@ def _padded_attention(q, k, v, layout: GroupLayout):
 
     qp, kp, vp = pad(q), pad(k), pad(v)
     keymask = valid | ~valid.any(dim=1, keepdim=True)  # empty groups: avoid NaN rows
-    if _HAS_SDPA:
+    if _HAS_SDPA and not bf16_enabled():
         o = F.scaled_dot_product_attention(qp, kp, vp, attn_mask=keymask[:, None, None, :])
     else:
-        s = torch.matmul(qp, kp.transpose(-1, -2)).mul_(hd ** -0.5)
+        s = matmul(qp, kp.transpose(-1, -2)).mul_(hd ** -0.5)
         s = s.masked_fill_(~keymask[:, None, None, :], float("-inf"))
-        o = torch.matmul(torch.softmax(s, dim=-1), vp)
+        o = matmul(torch.softmax(s, dim=-1), vp)
     return o.transpose(1, 2).reshape(G * L, H * hd).index_select(0, flat)
 
 
@@ -143,12 +144,12 @@ class Attention(nn.Module):
     def __init__(self, dim, heads, qk_norm: bool, qk_eps: float):
         super().__init__()
         self.heads = heads
-        self.qkv = nn.Linear(dim, 3 * dim)
+        self.qkv = Linear(dim, 3 * dim)
         if qk_norm:
             self.q_norm = nn.LayerNorm(dim // heads, eps=qk_eps)
             self.k_norm = nn.LayerNorm(dim // heads, eps=qk_eps)
         self.qk_norm = qk_norm
-        self.proj = nn.Linear(dim, dim)
+        self.proj = Linear(dim, dim)
 
     def forward(self, x, layout: GroupLayout):
         T, d = x.shape
@@ -162,8 +163,8 @@ class Attention(nn.Module):
 class Mlp(nn.Module):
     def __init__(self, dim, hidden):
         super().__init__()
-        self.fc1 = nn.Linear(dim, hidden)
-        self.fc2 = nn.Linear(hidden, dim)
+        self.fc1 = Linear(dim, hidden)
+        self.fc2 = Linear(hidden, dim)
 
     def forward(self, x):
         return self.fc2(F.gelu(self.fc1(x)))
@@ -216,7 +217,7 @@ class HeadBlock(nn.Module):
 class ResMlp(nn.Module):
     def __init__(self, d):
         super().__init__()
-        self.fc1, self.fc2, self.fc3 = nn.Linear(d, d), nn.Linear(d, d), nn.Linear(d, d)
+        self.fc1, self.fc2, self.fc3 = Linear(d, d), Linear(d, d), Linear(d, d)
 
     def forward(self, x):
         return x + self.fc3(F.relu(self.fc2(F.relu(self.fc1(F.relu(x))))))
@@ -225,7 +226,7 @@ class ResMlp(nn.Module):
 class TwoLayer(nn.Module):
     def __init__(self, d):
         super().__init__()
-        self.fc1, self.fc2 = nn.Linear(d, d), nn.Linear(d, d)
+        self.fc1, self.fc2 = Linear(d, d), Linear(d, d)
 
     def forward(self, x):
         return F.relu(self.fc2(F.relu(self.fc1(x))))
@@ -235,13 +236,13 @@ class PoseHead(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         d = cfg.dim
-        self.proj_in = nn.Linear(2 * d, d)
+        self.proj_in = Linear(2 * d, d)
         self.blocks = nn.ModuleList([HeadBlock(cfg) for _ in range(cfg.head_blocks)])
-        self.proj_mid = nn.Linear(d, d)
+        self.proj_mid = Linear(d, d)
         self.res = nn.ModuleList([ResMlp(d) for _ in range(cfg.head_res_blocks)])
         self.mlp = TwoLayer(d)
-        self.fc_t = nn.Linear(d, 3)
-        self.fc_rot = nn.Linear(d, 9)
+        self.fc_t = Linear(d, 3)
+        self.fc_rot = Linear(d, 9)
 
     def forward(self, h, intra: GroupLayout, token_scan, is_sp, sp_count):
         h = self.proj_in(h)
@@ -262,9 +263,9 @@ class WorldHead(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         d = cfg.dim
-        self.fc1 = nn.Linear(2 * d, d)
-        self.fc2 = nn.Linear(d, d)
-        self.fc3 = nn.Linear(d, 4)
+        self.fc1 = Linear(2 * d, d)
+        self.fc2 = Linear(d, d)
+        self.fc3 = Linear(d, 4)
 
     def forward(self, h):
         return self.fc3(F.relu(self.fc2(F.relu(self.fc1(h)))))
@@ -293,7 +294,7 @@ class Fuser(nn.Module):
         self.cfg = cfg
         d = cfg.dim
         self.encoder = Encoder(cfg)
-        self.token_proj = nn.Linear(cfg.enc_channels[-1], d)
+        self.token_proj = Linear(cfg.enc_channels[-1], d)
         self.register_token = nn.Parameter(torch.randn(1, 1, cfg.registers, d) * 0.02)
         self.decoder = nn.ModuleList([DecoderBlock(cfg, ls_init) for _ in range(cfg.blocks)])
         self.pose_head = PoseHead(cfg)

@@ -12,6 +12,8 @@ import numpy as np
 import torch
 import torch.nn as nn
 
+from .precision import bf16_enabled, matmul
+
 # Offset index k = (dx+1) + 3*(dy+1) + 9*(dz+1): x fastest, 13 = centre.
 KERNEL_OFFSETS = np.array([[dx, dy, dz] for dz in (-1, 0, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
                           dtype=np.int64)
@@ -188,16 +190,18 @@ class SparseConv(nn.Module):
         if mode == "gather":
             xp = torch.cat([x, x.new_zeros(1, cin)], 0)
             cols = xp.index_select(0, kmap.nbr.reshape(-1)).view(kmap.n_out, 27 * cin)
-            return cols @ W.reshape(27 * cin, cout)
+            return matmul(cols, W.reshape(27 * cin, cout))
         # One gather and one scatter for all offsets: per-offset gathers would each cost a
         # full-size zero-fill and add of the input gradient in the backward pass.
         # split/unbind (not slicing/indexing): their backward concatenates instead of zero-filling
         # and adding a full-size gradient per offset.
         xg = x.index_select(0, kmap.rows_in)
+        if bf16_enabled():  # cast once, not per offset (precision.py)
+            xg, W = xg.bfloat16(), W.bfloat16()
         b = kmap.bounds
         chunks = torch.split(xg, [b[k + 1] - b[k] for k in range(27)], 0)
         parts = [c @ w for c, w in zip(chunks, W.unbind(0)) if c.shape[0] > 0]
         out = x.new_zeros(kmap.n_out, cout)
         if parts:
-            out.index_add_(0, kmap.rows_out, torch.cat(parts, 0))
+            out.index_add_(0, kmap.rows_out, torch.cat(parts, 0).to(x.dtype))
         return out

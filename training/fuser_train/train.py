@@ -26,6 +26,7 @@ from .config import ModelConfig
 from .losses import total_loss
 from .model import Fuser
 from .pipeline import AugmentSettings, BatchStream, SequenceSource
+from .precision import bf16_products, cpu_has_native_bf16
 from .synth import settings_generator
 from .validate import Validator, format_validation
 
@@ -45,6 +46,9 @@ def build_parser():
     ap.add_argument("--steps", type=int, default=100000, help="schedule length in steps")
     ap.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = all cores)")
+    ap.add_argument("--bf16", action="store_true",
+                    help="matrix products in bfloat16 (float32 weights and results; 2.8x faster a step on CPUs "
+                         "with AVX512-BF16/AMX, slower elsewhere; precision.py); validation stays float32")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--lr", type=float, default=5e-4)
     ap.add_argument("--min-lr", type=float, default=1e-6)
@@ -235,7 +239,9 @@ def train(args, generator=None, log=print):
     budget = args.minutes * 60.0
     last = {}
     ema = None
-    with StopRequest() as stop, purging(60.0 * args.purge_minutes):
+    if args.bf16 and dev.type == "cpu" and not cpu_has_native_bf16():
+        log("warning: --bf16 on a CPU without AVX512-BF16/AMX: bfloat16 products are emulated, slower than float32")
+    with StopRequest() as stop, purging(60.0 * args.purge_minutes), bf16_products(args.bf16):
         while step < args.steps and time.time() - t_start < budget and stop.signum is None:
             t0 = time.time()
             batch, tg = next(batches)
@@ -270,7 +276,8 @@ def train(args, generator=None, log=print):
                     + (f"match {last['match']:.3f} (top-1 {100 * last['match_acc']:.0f}%) " if "match" in last else "")
                     + f"gnorm {float(gnorm):.3f} lr {lr:.2e} {dt:.2f} s/step (data {t_data:.2f})")
             if args.val_every > 0 and step % args.val_every == 0:
-                val = validator.run(model, dev)
+                with bf16_products(False):  # comparable across runs, and what the engine computes
+                    val = validator.run(model, dev)
                 log_f.write(json.dumps({"step": step, "val": val}) + "\n"); log_f.flush()
                 if args.snapshots:
                     from .export import save_model

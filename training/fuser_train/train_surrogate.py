@@ -31,6 +31,7 @@ from . import diffusion
 from .data import Sequence
 from .export import load_checkpoint_model, load_model, save_model
 from .model import Fuser
+from .precision import bf16_products
 from .synth import settings_generator
 from .train import build_parser, save_checkpoint, train
 from .validate import predict_sequence
@@ -65,7 +66,8 @@ class SurrogateSequences:
 
     def __call__(self, seed: int, n: int) -> Sequence:
         seq = self.base(seed, n)
-        with torch.no_grad():
+        # The frozen prior in float32 as the engine runs it, also under --bf16 (workers 0: in-process).
+        with torch.no_grad(), bf16_products(False):
             prior_poses = predict_sequence(self.prior, seq.clouds)["pose"]
         rng = np.random.default_rng([int(seed), 0x5D1FF])
         ex = diffusion.forward_sample(seq.clouds, prior_poses, seq.poses, rng, self.schedule, self.gamma)
