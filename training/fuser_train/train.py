@@ -62,8 +62,9 @@ def build_parser():
     ap.add_argument("--min-scans", type=int, default=2)
     ap.add_argument("--max-scans", type=int, default=8)
     ap.add_argument("--pool", type=int, default=64, help="pool of generated sequences (0 = fresh every draw)")
-    ap.add_argument("--pool-refresh", type=int, default=4,
-                    help="generate one new pool sequence every R draws (0 = fixed pool made up front)")
+    ap.add_argument("--pool-refresh", type=int, default=1,
+                    help="generate one new pool sequence every R draws (0 = fixed pool made up front); "
+                         "1 measured better than 8 at equal minutes (session 44)")
     ap.add_argument("--workers", type=int, default=1, help="DataLoader workers generating batches (0 = inline)")
     ap.add_argument("--worker-decay-ms", type=int, default=-1,
                     help="jemalloc decay in data workers (-1 = keep freed memory, as cpu_env.sh sets; "
