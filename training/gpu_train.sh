@@ -22,12 +22,11 @@ fi
 # within the minutes. The data mix and loss weights are the shipped lineage's (p15-p16, MODEL_CARD).
 # REFRESH: one new pool sequence every REFRESH draws. Session 44 measured 1 against the earlier
 # CPU runs' 8 at equal minutes: held-out RR +5.7 / +1.2 / +4.2 (paired; MODEL_CARD session 44).
-MIX='[{"weight":0.45},{"mode":"video","adjacent_overlap":[0.8,0.97],"weight":0.1},{"mode":"scan","frame_gap":[0.1,0.5],"weight":0.2},{"mode":"scan","frame_gap":[0.3,2.0],"weight":0.25}]'
 PYTHONUNBUFFERED=1 PYTHONPATH=training python3 -m fuser_train.train --config small --run "$run" \
   --init-weights "$init" --device "$device" --minutes "$minutes" --anneal-in-budget \
   --batch "${BATCH:-16}" --min-scans 2 --max-scans "$max_scans" --lr "${LR:-3e-4}" --warmup 100 --no-aug \
   --pool 2048 --pool-refresh "${REFRESH:-1}" --workers "${WORKERS:-14}" --val-every 500 --val-scans 8 \
-  --data-dir '' --ckpt-minutes 2 --match-weight 0.5 --trans-weight 0.5 --snapshots --synth-settings "$MIX" \
+  --data-dir '' --ckpt-minutes 2 --match-weight 0.5 --trans-weight 0.5 --snapshots --synth-settings lineage \
   2>&1 | tee "$out/train.log"
 PYTHONPATH=training python3 -m fuser_train.export --ckpt "$run/ckpt.pt" --out "$run/prior.safetensors" --f16
 split -b 15M -d "$run/prior.safetensors" "$out/prior.safetensors.part"

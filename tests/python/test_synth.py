@@ -222,6 +222,16 @@ def test_settings_mixture_draws_each_sequence_from_its_seed():
     assert np.array_equal(one.clouds[1], generate_sequence(4, 2, mode="video", max_points=500).clouds[1])
 
 
+def test_settings_preset_is_its_mixture():
+    from fuser_train.synth import SETTINGS_PRESETS, settings_generator
+    named, spelled = settings_generator("lineage"), settings_generator(json.dumps(SETTINGS_PRESETS["lineage"]))
+    for s in (3, 8):
+        a, b = named(s, 2), spelled(s, 2)
+        assert a.meta["mode"] == b.meta["mode"] and np.array_equal(a.clouds[1], b.clouds[1])
+    with pytest.raises(ValueError, match="neither JSON.*lineage"):
+        settings_generator("lineag")
+
+
 def test_settings_mixture_validation():
     from fuser_train.synth import settings_generator
     for spec, msg in (("[]", "empty"), ('[{"mode": "video"}, 3]', "entry 1 must be a JSON object"),

@@ -34,8 +34,8 @@ Settings (all optional; ``None`` = randomised from the seed):
   max_points      random subsample cap per scan (default None = keep all).
   world_frame     'first' (world = camera frame of scan 0, default) or 'room' (z up, floor z=0).
 
-``settings_generator(spec)`` turns the trainer's ``--synth-settings`` (one settings object, or a
-weighted list of them) into ``gen(seed, num_scans)``.
+``settings_generator(spec)`` turns the trainer's ``--synth-settings`` (one settings object, a
+weighted list of them, or the name of one of ``SETTINGS_PRESETS``) into ``gen(seed, num_scans)``.
 """
 import argparse
 import json
@@ -292,13 +292,34 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     return seq
 
 
+# Named mixtures for --synth-settings. "lineage" is the mix of the shipped prior's line (p15, p16,
+# p29-p31; MODEL_CARD.md sessions 30-45): plain video sequences, small-motion clips like consecutive
+# RGB-D frames, and hand-held scan sequences with short and long frame gaps.
+SETTINGS_PRESETS = {
+    "lineage": [{"weight": 0.45},
+                {"mode": "video", "adjacent_overlap": [0.8, 0.97], "weight": 0.1},
+                {"mode": "scan", "frame_gap": [0.1, 0.5], "weight": 0.2},
+                {"mode": "scan", "frame_gap": [0.3, 2.0], "weight": 0.25}],
+}
+
+
 def settings_generator(spec):
-    """``gen(seed, num_scans)`` for a ``--synth-settings`` value (JSON text or parsed): one
-    settings object, or a list of them, each with an optional ``"weight"`` (default 1). In a
+    """``gen(seed, num_scans)`` for a ``--synth-settings`` value (JSON text or parsed, or a name
+    in ``SETTINGS_PRESETS``): one settings object, or a list of them, each with an optional
+    ``"weight"`` (default 1). In a
     list, each sequence's settings are drawn from its own seed, so the data stay deterministic;
     e.g. ``[{"mode": "video"}, {"mode": "video", "adjacent_overlap": [0.85, 0.98], "weight": 0.5}]``
     adds small-motion clips like consecutive RGB-D frames to the usual video sequences."""
-    parsed = json.loads(spec) if isinstance(spec, str) else spec
+    if isinstance(spec, str) and spec.strip() in SETTINGS_PRESETS:
+        spec = SETTINGS_PRESETS[spec.strip()]
+    if isinstance(spec, str):
+        try:
+            parsed = json.loads(spec)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"--synth-settings: {spec[:60]!r} is neither JSON ({e.msg}) nor a preset "
+                             f"name ({', '.join(sorted(SETTINGS_PRESETS))})") from None
+    else:
+        parsed = spec
     entries = parsed if isinstance(parsed, list) else [parsed]
     if not entries:
         raise ValueError("--synth-settings: an empty list")

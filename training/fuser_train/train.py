@@ -75,8 +75,9 @@ def build_parser():
     ap.add_argument("--worker-purge-minutes", type=float, default=1.0,
                     help="the same in each data worker (0 = never; a surrogate worker grew ~2.5 GB a minute)")
     ap.add_argument("--synth-settings", default="{}",
-                    help="JSON kwargs for synth.generate_sequence, or a weighted list of them "
-                         "(a mixture; see synth.settings_generator)")
+                    help="JSON kwargs for synth.generate_sequence, a weighted list of them "
+                         "(a mixture; see synth.settings_generator), or a preset name: "
+                         "'lineage' is the shipped prior's mix")
     ap.add_argument("--ls-init", type=float, default=0.1, help="LayerScale init (pi3 uses 0.01)")
     ap.add_argument("--world-weight", type=float, default=0.3, help="weight of the world-head loss (0 = off)")
     ap.add_argument("--world-alpha", type=float, default=0.05, help="confidence regulariser alpha")
