@@ -19,7 +19,8 @@ if [ "$device" = cuda ]; then
 fi
 # 16 sequences per step, with the data made by 14 of the 16 CPU cores (a worker prepares a batch
 # of 8-scan sequences in ~3.5 s); the schedule restarts at step 0 with a short warm-up and anneals
-# within the minutes. The data mix and loss weights are the shipped lineage's (p15-p16, MODEL_CARD).
+# within the minutes. The data mix (--synth-settings lineage) and loss weights are
+# the shipped prior's (p15-p16, p29-p31; MODEL_CARD).
 # REFRESH: one new pool sequence every REFRESH draws. Session 44 measured 1 against the earlier
 # CPU runs' 8 at equal minutes: held-out RR +5.7 / +1.2 / +4.2 (paired; MODEL_CARD session 44).
 PYTHONUNBUFFERED=1 PYTHONPATH=training python3 -m fuser_train.train --config small --run "$run" \
