@@ -134,7 +134,8 @@ def test_icp_gaps_leaves_every_fourth_pose_out(tmp_path, monkeypatch):
 
 def test_heldout_paired_differences_and_refusals(tmp_path):
     """bench/heldout_paired.py: the paired mean and counts from hand-made per-sequence rows, the
-    candidate row from a second table, and refusals naming a missing row or different seeds."""
+    candidate row from a second table, two sets pooled, and refusals naming a missing row, different
+    seeds or unequal table lists."""
     def table(path, seeds, rows):
         path.write_text(json.dumps({"seeds": seeds, "scans": 8, "per_sequence": rows}))
         return str(path)
@@ -160,6 +161,15 @@ def test_heldout_paired_differences_and_refusals(tmp_path):
     assert missing.returncode != 0 and "other | fuser" in missing.stderr
     other_seeds = run(a, "models", "cand", "--candidate-table", c)
     assert other_seeds.returncode != 0 and "seeds" in other_seeds.stderr
+    # two sets pooled: differences 10, 0, 30 and -10, 0, 0 over six sequences
+    pooled = run(f"{a},{a}", "models", "cand", "--candidate-table", f"{a},{b}")
+    assert pooled.returncode == 0, pooled.stderr
+    assert "== pooled over 6 sequences of 2 tables" in pooled.stdout
+    assert rr_cells(pooled) == ["+13.3", "8.8", "2", "0", "1 |"]  # the first set's table comes first
+    last_rr = [l for l in pooled.stdout.splitlines() if l.startswith("| fuser | RR |")][-1]
+    assert last_rr.split(" | ")[2:7] == ["+5.0", "5.6", "2", "1", "3 |"]
+    unequal = run(f"{a},{a}", "models", "cand", "--candidate-table", b)
+    assert unequal.returncode != 0 and "2 tables but 1 candidate tables" in unequal.stderr
 
 
 def test_synthetic_dataset_variants(tmp_path, monkeypatch):
