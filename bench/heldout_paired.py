@@ -51,8 +51,8 @@ def main():
 
 def paired_differences(table_path, cand_path, base_model, cand_model, methods):
     """Prints one set's paired table; returns {(method, metric): [candidate - base per sequence]}."""
-    base_table = json.load(open(table_path))
-    cand_table = json.load(open(cand_path)) if cand_path else base_table
+    base_table = load_table(table_path)
+    cand_table = load_table(cand_path) if cand_path else base_table
     cand_path = cand_path or table_path
     for field in ("seeds", "scans"):
         if base_table.get(field) != cand_table.get(field):
@@ -86,6 +86,15 @@ def print_rows(diffs, label):
         better = sum(d > 0 for d in diff)
         worse = sum(d < 0 for d in diff)
         print(f"| {method} | {metric} | {mean:+.1f} | {se:.1f} | {better} | {worse} | {n - better - worse} |")
+
+
+def load_table(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"heldout_paired.py: cannot read the table {path}: {e}")
+
 
 if __name__ == "__main__":
     main()

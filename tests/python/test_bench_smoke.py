@@ -135,7 +135,7 @@ def test_icp_gaps_leaves_every_fourth_pose_out(tmp_path, monkeypatch):
 def test_heldout_paired_differences_and_refusals(tmp_path):
     """bench/heldout_paired.py: the paired mean and counts from hand-made per-sequence rows, the
     candidate row from a second table, two sets pooled, and refusals naming a missing row, different
-    seeds or unequal table lists."""
+    seeds, unequal table lists or an unreadable table."""
     def table(path, seeds, rows):
         path.write_text(json.dumps({"seeds": seeds, "scans": 8, "per_sequence": rows}))
         return str(path)
@@ -170,6 +170,8 @@ def test_heldout_paired_differences_and_refusals(tmp_path):
     assert last_rr.split(" | ")[2:7] == ["+5.0", "5.6", "2", "1", "3 |"]
     unequal = run(f"{a},{a}", "models", "cand", "--candidate-table", b)
     assert unequal.returncode != 0 and "2 tables but 1 candidate tables" in unequal.stderr
+    absent = run(f"{a},{tmp_path / 'none.json'}", "models", "cand")
+    assert absent.returncode != 0 and "cannot read the table" in absent.stderr and "none.json" in absent.stderr
 
 
 def test_synthetic_dataset_variants(tmp_path, monkeypatch):
