@@ -307,8 +307,8 @@ def settings_generator(spec):
     """``gen(seed, num_scans)`` for a ``--synth-settings`` value (JSON text or parsed, or a name
     in ``SETTINGS_PRESETS``): one settings object, or a list of them, each with an optional
     ``"weight"`` (default 1). In a list, each sequence's settings are drawn from its own seed, so
-    the data stay deterministic;
-    e.g. ``[{"mode": "video"}, {"mode": "video", "adjacent_overlap": [0.85, 0.98], "weight": 0.5}]``
+    the data stay deterministic; e.g.
+    ``[{"mode": "video"}, {"mode": "video", "adjacent_overlap": [0.85, 0.98], "weight": 0.5}]``
     adds small-motion clips like consecutive RGB-D frames to the usual video sequences."""
     if isinstance(spec, str) and spec.strip() in SETTINGS_PRESETS:
         spec = SETTINGS_PRESETS[spec.strip()]
