@@ -2,15 +2,17 @@
 """Held-out synthetic sequences: the FUSER methods of one or more model folders, side by side.
 
     bench/heldout.py --models DIR[,DIR...] [--methods fuser,fuser+icp,fuser-df]
-                     [--seeds 900000200-900000209] [--scans 8] [--synth-args "ARGS"] [--build DIR]
-                     [--threads N] [--align-args "ARGS"] [--out FILE]
+                     [--set rooms|fresh|fragments | --seeds 900000200-900000209 [--scans 8] [--synth-args "ARGS"]]
+                     [--build DIR] [--threads N] [--align-args "ARGS"] [--out FILE]
 
 Each DIR holds fuser_small_prior.safetensors and, for fuser-df, fuser_small_surrogate.safetensors
 (the shipped surrogate when it has none); `models` is the shipped pair. The sequences are
 fuser_train.synth --seed S --scans N (never seen in training, which uses seeds < 10^6), generated
 once under --work; --synth-args adds generator options (e.g. "--mode scan --frame-gap 1.0 2.5
 --fragment-frames 8 20" for fused fragments like 3DMatch's); --align-args adds fuser_align options
-to every run (e.g. "--steps 3" to compare FUSER-DF step counts). Every run is fuser_align, scored by
+to every run (e.g. "--steps 3" to compare FUSER-DF step counts). --set names one of the three
+held-out sets a ship decision is measured on (SETS below: 30 sequences each) instead of
+--seeds / --scans / --synth-args. Every run is fuser_align, scored by
 fuser_eval; the table gives, per model and method, the mean over sequences of RR, median RE and TE,
 RE < 3 deg and TE < 0.05 m (all pairs), with the identity baseline. This is how a candidate prior is
 compared with the shipped one before the real-data benchmark (bench/run --models DIR). Classical
@@ -36,6 +38,14 @@ from benchlib.datasets import _run_python  # noqa: E402
 from benchlib.scoring import run_fuser_eval  # noqa: E402
 
 PRIOR, SURROGATE = "fuser_small_prior.safetensors", "fuser_small_surrogate.safetensors"
+SCANS = 8
+# The held-out sets of the ship decisions since session 44: two sets of single-frame rooms (so
+# that a decision is not tuned to one) and fused fragments like 3DMatch's.
+SETS = {
+    "rooms": ("900000200-900000229", 8, ""),
+    "fresh": ("900000300-900000329", 8, ""),
+    "fragments": ("900000400-900000429", 6, "--mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20"),
+}
 
 
 def row_key(model_label, method):
@@ -100,9 +110,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--models", default=os.path.join(REPO, "models"), help="comma list of model folders")
     ap.add_argument("--methods", default="fuser,fuser+icp,fuser-df")
-    ap.add_argument("--seeds", default="900000200-900000209")
-    ap.add_argument("--scans", type=int, default=8)
-    ap.add_argument("--synth-args", default="", help="more fuser_train.synth options, one string")
+    ap.add_argument("--set", choices=sorted(SETS), help="a named held-out set: " + "; ".join(
+        f"{k}: --seeds {v[0]} --scans {v[1]}" + (f' --synth-args "{v[2]}"' if v[2] else "") for k, v in SETS.items()))
+    ap.add_argument("--seeds", help="default 900000200-900000209")
+    ap.add_argument("--scans", type=int, help=f"default {SCANS}")
+    ap.add_argument("--synth-args", help="more fuser_train.synth options, one string")
     ap.add_argument("--align-args", default="", help="more fuser_align options for every run, one string")
     ap.add_argument("--build", default=os.path.join(REPO, "build", "bin"), help="folder with fuser_align, fuser_eval")
     ap.add_argument("--threads", type=int, default=1)
@@ -110,6 +122,14 @@ def main():
     ap.add_argument("--python", default="/usr/bin/python3")
     ap.add_argument("--out", help="also write the table (markdown) and the per-sequence scores (FILE.json)")
     a = ap.parse_args()
+    if a.set:
+        given = [f for f, v in (("--seeds", a.seeds), ("--scans", a.scans), ("--synth-args", a.synth_args)) if v is not None]
+        if given:
+            raise SystemExit(f"heldout.py: --set {a.set} fixes the sequences; drop {', '.join(given)}")
+        a.seeds, a.scans, a.synth_args = SETS[a.set]
+    a.seeds = a.seeds or "900000200-900000209"
+    a.scans = SCANS if a.scans is None else a.scans
+    a.synth_args = a.synth_args or ""
     methods = [m for m in a.methods.split(",") if m]
     for m in methods:
         if m not in meth.ALL_METHODS:
@@ -144,7 +164,7 @@ def main():
                     per_seq.setdefault(row_key(models.label, m), []).append(row)
             print(f"heldout.py: sequence {k + 1}/{len(folders)} done", file=sys.stderr)
 
-    head = (f"Held-out synthetic sequences: fuser_train.synth --seed {a.seeds} --scans {a.scans}"
+    head = (f"Held-out synthetic sequences{f' (set {a.set})' if a.set else ''}: fuser_train.synth --seed {a.seeds} --scans {a.scans}"
             f"{' ' + ' '.join(synth_args) if synth_args else ''} "
             f"({len(folders)} sequences, all pairs); mean over sequences, fuser_align --threads {a.threads}"
             f"{' ' + ' '.join(align_args) if align_args else ''}.")

@@ -94,6 +94,24 @@ def test_heldout_generator_options_get_their_own_sequences(tmp_path):
     assert bad.returncode != 0 and "--synth-args may not set --seed" in bad.stderr
 
 
+def test_heldout_named_sets_fix_the_sequences(tmp_path, monkeypatch):
+    """--set: the three held-out sets of the ship decisions, by name; mixing a set with its own
+    --seeds / --scans / --synth-args is refused by name, an unknown set too."""
+    monkeypatch.syspath_prepend(str(ROOT / "bench"))
+    import heldout
+    assert heldout.SETS["fragments"] == ("900000400-900000429", 6,
+                                         "--mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20")
+    assert len(heldout.parse_seeds(heldout.SETS["rooms"][0])) == 30
+    assert not set(heldout.parse_seeds(heldout.SETS["rooms"][0])) & set(heldout.parse_seeds(heldout.SETS["fresh"][0]))
+    cmd = ["/usr/bin/python3", str(ROOT / "bench" / "heldout.py"), "--build", str(BIN), "--work", str(tmp_path)]
+    for extra, says in ((["--set", "fragments", "--scans", "3"], "--set fragments fixes the sequences; drop --scans"),
+                        (["--set", "rooms", "--seeds", "1"], "drop --seeds"),
+                        (["--set", "kitchens"], "invalid choice: 'kitchens'")):
+        r = subprocess.run(cmd + extra, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert r.returncode != 0 and says in r.stderr, r.stderr
+    assert not list(tmp_path.iterdir())
+
+
 @needs_tools
 def test_heldout_align_args_reach_every_run(tmp_path):
     """--align-args: passed to fuser_align (an out-of-range step count fails there, by name), named
