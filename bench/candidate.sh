@@ -7,7 +7,7 @@
 # PRIOR / SURROGATE: F16 safetensors files; OUT: results folder (per held-out set SET_HELD_FILE,
 # HELD_FILE defaulting to held.md, and pair/ with table.md). HELD_METHODS defaults to
 # fuser,fuser+icp,fuser-df. Needs the binaries in build-foundation/bin and Debian's /usr/bin/python3.
-# HELD_SETS (comma list, default rooms,fresh,fragments: bench/heldout.py --set) picks the held-out
+# HELD_SETS (comma list, default rooms,fresh,fragments,near: bench/heldout.py --set) picks the held-out
 # sets, so that a ship decision is not tuned to one set; CANDIDATE_DATASETS (comma list) replaces the
 # real sets of the second check, CANDIDATE_METHODS its methods (a surrogate-only candidate needs only
 # identity,fuser-df).
@@ -21,7 +21,7 @@ cp "$prior" "$candidate/fuser_small_prior.safetensors"
 cp "$surrogate" "$candidate/fuser_small_surrogate.safetensors"
 mkdir -p "$out"
 date
-sets=$(echo "${HELD_SETS:-rooms,fresh,fragments}" | tr , ' ')
+sets=$(echo "${HELD_SETS:-rooms,fresh,fragments,near}" | tr , ' ')
 for set in $sets; do
   /usr/bin/python3 bench/heldout.py --build build-foundation/bin --work /tmp/held --models "models,$candidate" \
     --methods "$held_methods" --set "$set" --threads 2 --out "$out/${set}_$held_file"

@@ -10,7 +10,7 @@ Each DIR holds fuser_small_prior.safetensors and, for fuser-df, fuser_small_surr
 fuser_train.synth --seed S --scans N (never seen in training, which uses seeds < 10^6), generated
 once under --work; --synth-args adds generator options (e.g. "--mode scan --frame-gap 1.0 2.5
 --fragment-frames 8 20" for fused fragments like 3DMatch's); --align-args adds fuser_align options
-to every run (e.g. "--steps 3" to compare FUSER-DF step counts). --set names one of the three
+to every run (e.g. "--steps 3" to compare FUSER-DF step counts). --set names one of the four
 held-out sets a ship decision is measured on (SETS below: 30 sequences each) instead of
 --seeds / --scans / --synth-args. Every run is fuser_align, scored by
 fuser_eval; the table gives, per model and method, the mean over sequences of RR, median RE and TE,
@@ -40,11 +40,13 @@ from benchlib.scoring import run_fuser_eval  # noqa: E402
 PRIOR, SURROGATE = "fuser_small_prior.safetensors", "fuser_small_surrogate.safetensors"
 SCANS = 8
 # The held-out sets of the ship decisions since session 44: two sets of single-frame rooms (so
-# that a decision is not tuned to one) and fused fragments like 3DMatch's.
+# that a decision is not tuned to one) and fused fragments like 3DMatch's; since session 47 also
+# rooms seen by a short-range sensor, as the real RGB-D sets are (bench/scan_stats.py).
 SETS = {
     "rooms": ("900000200-900000229", 8, ""),
     "fresh": ("900000300-900000329", 8, ""),
     "fragments": ("900000400-900000429", 6, "--mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20"),
+    "near": ("900000500-900000529", 8, "--max-range 2.5 3.5"),
 }
 
 

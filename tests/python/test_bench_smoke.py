@@ -204,3 +204,37 @@ def test_synthetic_dataset_variants(tmp_path, monkeypatch):
     assert "--mode video" in made["synthvideo_2"].note and "fragment" not in made["synthvideo_2"].note
     with pytest.raises(ValueError, match="synthfrag_<N>"):
         datasets.prepare("synthfragment_2", str(tmp_path / "none"), str(tmp_path), str(ROOT))
+
+
+def test_scan_stats_tells_boxes_from_curves(tmp_path, monkeypatch):
+    """bench/scan_stats.py: two walls meeting at a right angle are planar, thin and all Manhattan;
+    a sphere is neither; overlap at the poses is 1 for a copy and 0 far away; a row per set from
+    the command line, and a pattern that matches nothing is refused by name."""
+    monkeypatch.syspath_prepend(str(ROOT / "bench"))
+    monkeypatch.syspath_prepend(str(ROOT / "training"))
+    import numpy as np
+    import scan_stats
+    from fuser_train.data import Sequence, save_folder
+    rng = np.random.default_rng(0)
+    g = np.arange(0.0, 2.0, 0.005)
+    a, b = np.meshgrid(g, g)
+    walls = np.concatenate([np.stack([a.ravel(), np.zeros(a.size), b.ravel()], 1),
+                            np.stack([np.zeros(a.size), a.ravel(), b.ravel()], 1)])
+    walls += rng.normal(0, 0.002, walls.shape)
+    box = scan_stats.scan_row(walls)
+    assert box["planar"] > 0.9 and box["manhattan"] > 0.95 and 0.2 < box["thick"] < 1.0, box  # 2 mm / sqrt(16)
+    d = rng.normal(size=(200000, 3))
+    sphere = scan_stats.scan_row(0.5 * d / np.linalg.norm(d, axis=1, keepdims=True))
+    assert sphere["manhattan"] < 0.5, sphere
+    far = np.eye(4)
+    far[0, 3] = 10.0
+    assert scan_stats.pair_overlaps([walls, walls, walls], [np.eye(4), np.eye(4), far]) == [1, 0, 1, 0, 0, 0]
+    seq = Sequence([walls.astype(np.float32)] * 2, np.stack([np.eye(4)] * 2))
+    save_folder(seq, tmp_path / "walls", "two walls\n")
+    cmd = ["/usr/bin/python3", str(ROOT / "bench" / "scan_stats.py")]
+    r = subprocess.run(cmd + [f"walls={tmp_path / 'wal*'}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert r.returncode == 0, r.stderr
+    row = r.stdout.splitlines()[-1].split(" | ")
+    assert row[0] == "| walls" and row[1:3] == ["1", "2"] and row[-1] == "1.00 |", row
+    bad = subprocess.run(cmd + [f"none={tmp_path / 'nothing*'}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert bad.returncode != 0 and "none: no data folder matches" in bad.stderr

@@ -230,6 +230,12 @@ def test_settings_preset_is_its_mixture():
         assert a.meta["mode"] == b.meta["mode"] and np.array_equal(a.clouds[1], b.clouds[1])
     with pytest.raises(ValueError, match="neither JSON.*lineage"):
         settings_generator("lineag")
+    near = SETTINGS_PRESETS["lineage_near"]
+    assert sum(e["weight"] for e in near) == pytest.approx(1.0)
+    assert sum(e["weight"] for e in near if e.get("max_range") == [2.5, 3.5]) == pytest.approx(0.3)
+    gen = settings_generator("lineage_near")
+    ranges = [gen(s, 1).meta["sensor"]["max_range"] for s in range(10)]
+    assert any(r <= 3.5 for r in ranges) and any(r > 3.5 for r in ranges), ranges
 
 
 def test_settings_mixture_validation():
@@ -277,3 +283,29 @@ def test_source_md_command_reproduces_the_folder(tmp_path, extra):
     assert res.returncode == 0, res.stderr
     assert (first / "poses.txt").read_bytes() == (again / "poses.txt").read_bytes()
     assert (first / "scan_002.ply").read_bytes() == (again / "scan_002.ply").read_bytes()
+
+
+def test_max_range_fixed_or_drawn_per_sequence(tmp_path):
+    """max_range: a fixed limit bounds every return; a (lo, hi) range is drawn per seed from a
+    stream of its own (lo == hi is the fixed value, point for point); bad values are refused, on
+    the command line too, by name; SOURCE.md's command reproduces a drawn one."""
+    fixed = generate_sequence(7, 3, max_range=2.5, max_points=3000)
+    assert all(np.linalg.norm(c, axis=1).max() < 2.5 / 0.8 and c[:, 2].max() < 2.5 + 1e-3 for c in fixed.clouds)
+    pair = generate_sequence(7, 3, max_range=[2.5, 2.5], max_points=3000)
+    assert all(np.array_equal(a, b) for a, b in zip(fixed.clouds, pair.clouds))
+    drawn = {generate_sequence(s, 1, max_range=(2.5, 3.5), max_points=100).meta["sensor"]["max_range"] for s in range(6)}
+    assert len(drawn) == 6 and all(2.5 <= r <= 3.5 for r in drawn), drawn
+    for bad in (0.5, 11.0, (3.0, 2.0), (2.0,), True, "3"):
+        with pytest.raises(ValueError, match="max_range must be"):
+            generate_sequence(1, 2, max_range=bad)
+    env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"))
+    res = subprocess.run([sys.executable, "-m", "fuser_train.synth", "--seed", "1", "--max-range", "0.5", "3"],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "max_range must be" in res.stderr and "Traceback" not in res.stderr
+    out = tmp_path / "near"
+    res = subprocess.run([sys.executable, "-m", "fuser_train.synth", "--seed", "8", "--scans", "2", "--max-points", "800",
+                          "--max-range", "2.5", "3.5", "--out", str(out)], env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "--max-range 2.5 3.5" in (out / "SOURCE.md").read_text()
+    ref = generate_sequence(8, 2, max_points=800, max_range=(2.5, 3.5))
+    assert all(np.array_equal(a, b) for a, b in zip(load_folder(out).clouds, ref.clouds))

@@ -16,7 +16,10 @@ Settings (all optional; ``None`` = randomised from the seed):
   height          ceiling height in m (U(2.4, 3.2)).
   furniture_density  items per m^2 of floor (U(0.35, 0.7)).
   stride          pixel subsampling of the 640x480 image (default 4 -> 160x120 rays).
-  max_range       sensor range limit in m (U(3.5, 5.0)).
+  max_range       sensor range limit in m (U(3.5, 5.0)); a number, or (lo, hi) to draw it per
+                  sequence (from a stream of its own, so the rest of the sequence stays that of
+                  the fixed value). The real RGB-D sets have almost no returns beyond 3.5 m
+                  (bench/scan_stats.py); (2.5, 3.5) makes such short-range scans.
   noise_scale     multiplier of the Kinect axial noise model (U(0.8, 1.3)).
   ideal           True: exact depth, no dropouts, no flying pixels (default False).
   adjacent_overlap  (lo, hi) target view overlap of consecutive frames for video/loop
@@ -232,6 +235,17 @@ def _select_frames(rng, mode, n, views, K, lo, hi, gap=None):
     return np.array(out + back[::-1])
 
 
+def _max_range(seed, spec):
+    """The sensor range limit (m) of setting ``spec``: a number, or drawn from (lo, hi)."""
+    number = isinstance(spec, (int, float)) and not isinstance(spec, bool)
+    pair = isinstance(spec, (list, tuple)) and len(spec) == 2
+    lo, hi = (spec, spec) if number else tuple(spec) if pair else (None, None)
+    if lo is None or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (lo, hi)) \
+            or not 1.0 <= lo <= hi <= 10.0:
+        raise ValueError(f"max_range must be metres in [1, 10] or (lo, hi) with 1 <= lo <= hi <= 10, got {spec}")
+    return float(spec) if number else float(np.random.default_rng([int(seed), 0x4A46]).uniform(lo, hi))
+
+
 def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     """Random indoor scan sequence; see the module docstring for ``settings``."""
     unknown = set(settings) - set(SETTINGS)
@@ -252,8 +266,9 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
     if gap is not None and not (len(gap) == 2 and 0 < gap[0] <= gap[1] <= 10):
         raise ValueError(f"frame_gap must be (lo, hi) seconds with 0 < lo <= hi <= 10, got {gap}")
     fragment = _fragment_range(settings)
+    max_range = None if settings.get("max_range") is None else _max_range(seed, settings["max_range"])
     scene = generate_scene(rng, settings.get("layout"), settings.get("height"), settings.get("furniture_density"))
-    sensor = DepthSensor.random(rng, stride=settings.get("stride") or 4, max_range=settings.get("max_range"),
+    sensor = DepthSensor.random(rng, stride=settings.get("stride") or 4, max_range=max_range,
                                 noise_scale=settings.get("noise_scale"))
     duration = {"video": 4.0, "loop": 2.5, "sparse": 6.0, "scan": 4.0}[mode] * num_scans + 6.0
     if gap is not None:  # long enough for every frame gap at its longest
@@ -285,6 +300,7 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
                 "ceiling_height": round(scene.height, 3), "frames_time_s": [round(float(f) * DT, 2) for f in frames],
                 "sensor": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in vars(sensor).items()},
                 "ideal": ideal, "max_points": max_points, "world_frame": world_frame,
+                "max_range": settings.get("max_range"),
                 "adjacent_overlap": [lo, hi], "frame_gap": None if gap is None else list(gap),
                 "fragment_frames": None if fragment is None else list(fragment[0]),
                 "fragment_span": None if fragment is None else list(fragment[1]), "boxes": int(len(scene.box_center)),
@@ -294,12 +310,17 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
 
 # Named mixtures for --synth-settings. "lineage" is the mix of the shipped prior's line (p15, p16,
 # p29-p31; MODEL_CARD.md sessions 30-45): plain video sequences, small-motion clips like consecutive
-# RGB-D frames, and hand-held scan sequences with short and long frame gaps.
+# RGB-D frames, and hand-held scan sequences with short and long frame gaps. "lineage_near" (session
+# 47) gives 30% of each of them a short-range sensor (2.5-3.5 m), as the real RGB-D sets have:
+# plain FUSER loses 7 RR points on held-out rooms whose scans are cut at 3.5 m.
+_LINEAGE = [{"weight": 0.45},
+            {"mode": "video", "adjacent_overlap": [0.8, 0.97], "weight": 0.1},
+            {"mode": "scan", "frame_gap": [0.1, 0.5], "weight": 0.2},
+            {"mode": "scan", "frame_gap": [0.3, 2.0], "weight": 0.25}]
 SETTINGS_PRESETS = {
-    "lineage": [{"weight": 0.45},
-                {"mode": "video", "adjacent_overlap": [0.8, 0.97], "weight": 0.1},
-                {"mode": "scan", "frame_gap": [0.1, 0.5], "weight": 0.2},
-                {"mode": "scan", "frame_gap": [0.3, 2.0], "weight": 0.25}],
+    "lineage": _LINEAGE,
+    "lineage_near": [dict(e, weight=0.7 * e["weight"]) for e in _LINEAGE]
+                    + [dict(e, max_range=[2.5, 3.5], weight=0.3 * e["weight"]) for e in _LINEAGE],
 }
 
 
@@ -357,6 +378,8 @@ def source_markdown(seq):
              (f" --frame-gap {m['frame_gap'][0]} {m['frame_gap'][1]}" if m['frame_gap'] else "") +
              (f" --fragment-frames {m['fragment_frames'][0]} {m['fragment_frames'][1]}"
               f" --fragment-span {m['fragment_span'][0]} {m['fragment_span'][1]}" if m['fragment_frames'] else "") +
+             (" --max-range {0} {1}".format(*(m['max_range'] if isinstance(m['max_range'], (list, tuple))
+                                               else (m['max_range'],) * 2)) if m.get('max_range') is not None else "") +
              (" --ideal" if m['ideal'] else "") +
              (f" --max-points {m['max_points']}" if m['max_points'] else "") + "` (pcl_fuser).",
              "- License: same as pcl_fuser (generated data).",
@@ -389,17 +412,24 @@ def _main(argv=None):
                     help="fuse LO..HI depth frames into each scan (a 3DMatch-style fragment)")
     ap.add_argument("--fragment-span", type=float, nargs=2, metavar=("LO", "HI"),
                     help="seconds of trajectory each fragment covers (default 1 2)")
+    ap.add_argument("--max-range", type=float, nargs=2, metavar=("LO", "HI"),
+                    help="sensor range limit (m) drawn from LO..HI (default 3.5..5.0 from the seed)")
     ap.add_argument("--ideal", action="store_true", help="no noise or dropouts")
     ap.add_argument("--stats", action="store_true", help="print per-pair overlap (GT poses, 5 cm)")
     args = ap.parse_args(argv)
     settings = {k: v for k, v in (("mode", args.mode), ("layout", args.layout), ("stride", args.stride),
                                   ("max_points", args.max_points), ("frame_gap", args.frame_gap),
                                   ("fragment_frames", args.fragment_frames),
-                                  ("fragment_span", args.fragment_span)) if v is not None}
+                                  ("fragment_span", args.fragment_span), ("max_range", args.max_range))
+                if v is not None}
     if args.ideal:
         settings["ideal"] = True
     t0 = time.time()
-    seq = generate_sequence(args.seed, args.scans, **settings)
+    try:
+        seq = generate_sequence(args.seed, args.scans, **settings)
+    except ValueError as e:
+        print(f"fuser_train.synth: {e}", file=sys.stderr)
+        return 2
     dt = time.time() - t0
     print(f"seed {args.seed}: {len(seq)} scans, mode {seq.meta['mode']}, layout {seq.meta['layout']}, "
           f"points {[len(c) for c in seq.clouds]}, {dt:.2f} s")
