@@ -39,8 +39,8 @@ def median_re(method):
 
 
 def test_fuser_df_refines_the_prior_on_the_bundled_sample():
-    # Prior v6 (p31) alone: ~17 deg median RE; with the default 5 steps of surrogate v7 (mean of
-    # s21-s23): ~4.4 (v5 + v7: ~14 and ~4.2; v4 + v6: ~10 and ~3.9; v3 + v5: ~35 and ~6;
+    # Prior v6 (p31) alone: ~17 deg median RE; with the default 5 steps of surrogate v8 (s25):
+    # ~3.4 (v6 + v7: ~4.4; v5 + v7: ~14 and ~4.2; v4 + v6: ~10 and ~3.9; v3 + v5: ~35 and ~6;
     # v2 + v4: ~42 and ~4; v1 + v2: ~52 and ~13). The prior used as its own denoiser (an untrained
     # surrogate) makes it worse, not better.
     fuser, df = median_re("fuser"), median_re("fuser-df")
