@@ -2,7 +2,7 @@
 """Held-out synthetic sequences: the FUSER methods of one or more model folders, side by side.
 
     bench/heldout.py --models DIR[,DIR...] [--methods fuser,fuser+icp,fuser-df]
-                     [--set rooms|fresh|fragments | --seeds 900000200-900000209 [--scans 8] [--synth-args "ARGS"]]
+                     [--set rooms|fresh|fragments|near | --seeds 900000200-900000209 [--scans 8] [--synth-args "ARGS"]]
                      [--build DIR] [--threads N] [--align-args "ARGS"] [--out FILE]
 
 Each DIR holds fuser_small_prior.safetensors and, for fuser-df, fuser_small_surrogate.safetensors
