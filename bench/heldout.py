@@ -125,7 +125,8 @@ def main():
     ap.add_argument("--out", help="also write the table (markdown) and the per-sequence scores (FILE.json)")
     a = ap.parse_args()
     if a.set:
-        given = [f for f, v in (("--seeds", a.seeds), ("--scans", a.scans), ("--synth-args", a.synth_args)) if v is not None]
+        given = [flag for flag, v in (("--seeds", a.seeds), ("--scans", a.scans), ("--synth-args", a.synth_args))
+                 if v is not None]
         if given:
             raise SystemExit(f"heldout.py: --set {a.set} fixes the sequences; drop {', '.join(given)}")
         a.seeds, a.scans, a.synth_args = SETS[a.set]
@@ -166,7 +167,8 @@ def main():
                     per_seq.setdefault(row_key(models.label, m), []).append(row)
             print(f"heldout.py: sequence {k + 1}/{len(folders)} done", file=sys.stderr)
 
-    head = (f"Held-out synthetic sequences{f' (set {a.set})' if a.set else ''}: fuser_train.synth --seed {a.seeds} --scans {a.scans}"
+    head = (f"Held-out synthetic sequences{f' (set {a.set})' if a.set else ''}: "
+            f"fuser_train.synth --seed {a.seeds} --scans {a.scans}"
             f"{' ' + ' '.join(synth_args) if synth_args else ''} "
             f"({len(folders)} sequences, all pairs); mean over sequences, fuser_align --threads {a.threads}"
             f"{' ' + ' '.join(align_args) if align_args else ''}.")

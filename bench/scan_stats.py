@@ -12,10 +12,12 @@ centroids is a patch, its covariance's eigenvalues l1 <= l2 <= l3 give the surfa
 sv = l1 / (l1 + l2 + l3). Columns: 2 cm points and 5 cm voxels (what FUSER sees) per scan; median
 range (m); `patches`: the share of occupied cells that are patches (coverage); `planar` (sv < 0.01),
 `edge` (sv > 0.05): shares of patches; `thick`: median sqrt(l1) of the patches with sv < 0.05 (mm:
-noise and fusion blur, of the 2 cm centroids, so lower where more raw points fall in a cell); `manhattan`: share of planar patches whose normal lies within 10 deg of
-one of three orthogonal axes (the commonest normal, the commonest one perpendicular to it, their
-cross product; boxy rooms: near 1); `overlap`: median, over ordered pairs
-of a folder, of the share of scan i's 5 cm voxels that scan j fills at the ground-truth poses.
+noise and fusion blur of the 2 cm centroids, so lower where more raw points fall in a cell);
+`manhattan`: share of planar patches whose normal lies within 10 deg of one of three orthogonal
+axes (the commonest normal, the commonest one perpendicular to it, their cross product; boxy
+rooms: near 1); `overlap`: median, over ordered pairs of a folder, of the share of scan i's 5 cm
+voxels that scan j fills at the ground-truth poses. A column no scan of a set defines (no planar
+patch on a small object) is nan.
 """
 import argparse
 import glob
@@ -111,7 +113,8 @@ def set_row(folders, scans_per_folder):
         clouds, poses = seq.clouds[:scans_per_folder], seq.poses[:scans_per_folder]
         rows += [scan_row(c) for c in clouds]
         overlaps += pair_overlaps(clouds, poses)
-    out = {k: float(np.nanmean([r[k] for r in rows])) for k in COLUMNS}
+    defined = {k: [r[k] for r in rows if not np.isnan(r[k])] for k in COLUMNS}
+    out = {k: float(np.mean(v)) if v else float("nan") for k, v in defined.items()}
     out["overlap"] = float(np.median(overlaps)) if overlaps else float("nan")
     out["folders"], out["scans"] = len(folders), len(rows)
     return out
