@@ -309,3 +309,75 @@ def test_max_range_fixed_or_drawn_per_sequence(tmp_path):
     assert "--max-range 2.5 3.5" in (out / "SOURCE.md").read_text()
     ref = generate_sequence(8, 2, max_points=800, max_range=(2.5, 3.5))
     assert all(np.array_equal(a, b) for a, b in zip(load_folder(out).clouds, ref.clouds))
+
+
+def _rotz(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _one_box_scene(yaw, tilt):
+    from fuser_train.scene import Scene
+    return Scene(box_center=np.array([[2.0, 0.3, 0.1]]), box_half=np.array([[0.4, 0.25, 0.6]]), box_yaw=np.array([yaw]),
+                 box_dropout=np.zeros(1), cyl=np.zeros((0, 5)), cyl_dropout=np.zeros(0), height=3.0,
+                 origin=np.zeros(2), room_id=np.zeros((1, 1), dtype=np.int32), blocked=np.zeros((1, 1), dtype=bool),
+                 layout="test", box_tilt=None if tilt is None else tilt[None])
+
+
+def test_tilted_boxes_raycast_on_their_faces():
+    """A tilt that is a yaw hits where the yawed box does; a general tilt puts every hit on a face of
+    the rotated box with that face's normal, facing the ray."""
+    from fuser_train.raycast import raycast
+    rng = np.random.default_rng(3)
+    dirs = rng.normal(size=(4000, 3)) * [0.15, 0.3, 0.4] + [1.0, 0.0, 0.0]
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    t_yaw, n_yaw, _ = raycast(_one_box_scene(0.5, None), np.zeros(3), dirs)
+    t_tilt, n_tilt, _ = raycast(_one_box_scene(0.0, _rotz(0.5)), np.zeros(3), dirs)
+    hit = np.isfinite(t_yaw)
+    assert 1000 < hit.sum() < 3900 and np.array_equal(hit, np.isfinite(t_tilt))
+    assert np.allclose(t_yaw[hit], t_tilt[hit], atol=1e-4) and np.allclose(n_yaw[hit], n_tilt[hit], atol=1e-6)
+    from fuser_train.scene import _rotation
+    tilt = _rotation(np.array([0.3, -0.8, 0.5]) / np.linalg.norm([0.3, -0.8, 0.5]), 0.9)
+    rot = _rotz(0.4) @ tilt
+    t, n, _ = raycast(_one_box_scene(0.4, tilt), np.zeros(3), dirs)
+    hit = np.isfinite(t)
+    assert hit.sum() > 1000
+    local = ((t[hit, None] * dirs[hit]) - [2.0, 0.3, 0.1]) @ rot / [0.4, 0.25, 0.6]
+    assert np.all(np.abs(local) < 1 + 1e-4) and np.allclose(np.abs(local).max(1), 1.0, atol=1e-4)
+    face = np.argmax(np.abs(local), axis=1)
+    expect = rot[:, face].T * np.sign(local[np.arange(len(face)), face])[:, None]
+    assert np.allclose(n[hit], expect, atol=1e-6)
+    assert np.all(np.einsum("ij,ij->i", n[hit], dirs[hit]) < 0)
+    # the same box without its tilt is hit elsewhere: the tilt is not ignored
+    t_flat, _, _ = raycast(_one_box_scene(0.4, None), np.zeros(3), dirs)
+    assert np.mean(np.abs(t_flat[hit] - t[hit]) > 0.01) > 0.3
+
+
+def test_tilt_adds_leaning_surfaces_to_the_same_rooms(tmp_path):
+    """tilt 0 is the scene of before (no tilted box); tilt > 0 keeps its rooms and furniture (the
+    cylinders, drawn from the main stream, are the same) and adds boxes off the room's axes, more
+    at tilt 1; SOURCE.md's command reproduces it; bad values are refused by name."""
+    from fuser_train.scene import generate_scene
+    def scene(tilt, seed=13):
+        return generate_scene(np.random.default_rng(seed), tilt=tilt, tilt_rng=np.random.default_rng([seed, 1]))
+    flat, half, full = scene(0.0), scene(0.5), scene(1.0)
+    assert flat.box_tilt is None and np.array_equal(flat.cyl, full.cyl) and np.array_equal(flat.cyl, half.cyl)
+    def tilted(s):
+        return int((np.abs(s.box_tilt - np.eye(3)).reshape(-1, 9).max(1) > 1e-9).sum())
+    assert 10 < tilted(half) < tilted(full), (tilted(half), tilted(full))
+    assert len(full.box_center) >= len(flat.box_center)
+    for bad in (-0.1, 1.5, True, "1"):
+        with pytest.raises(ValueError, match="tilt must be"):
+            generate_sequence(1, 2, tilt=bad)
+    env = dict(os.environ, PYTHONPATH=os.path.join(REPO, "training"))
+    res = subprocess.run([sys.executable, "-m", "fuser_train.synth", "--seed", "1", "--tilt", "2"],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "tilt must be" in res.stderr and "Traceback" not in res.stderr
+    out = tmp_path / "tilted"
+    res = subprocess.run([sys.executable, "-m", "fuser_train.synth", "--seed", "8", "--scans", "2", "--max-points", "800",
+                          "--tilt", "0.7", "--out", str(out)], env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "--tilt 0.7" in (out / "SOURCE.md").read_text()
+    ref = generate_sequence(8, 2, max_points=800, tilt=0.7)
+    assert all(np.array_equal(a, b) for a, b in zip(load_folder(out).clouds, ref.clouds))
+    assert not all(np.array_equal(a, b) for a, b in zip(ref.clouds, generate_sequence(8, 2, max_points=800).clouds))

@@ -1,9 +1,10 @@
-"""Vectorised ray casting against a Scene's boxes (axis-aligned and yawed) and vertical cylinders.
+"""Vectorised ray casting against a Scene's boxes (axis-aligned, yawed, tilted) and vertical cylinders.
 
 All rays of one call share an origin (a camera centre), so per-primitive terms are scalars
 and the work is a (rays x primitives) float32 array per primitive class, in ray chunks.
 Primitives outside the view cone or beyond the range are culled first. Boxes whose yaw is a
-multiple of 90 degrees are converted to world-aligned boxes once (cheaper slab test).
+multiple of 90 degrees are converted to world-aligned boxes once (cheaper slab test); boxes with a
+tilt (Scene.box_tilt) take a full rotation per ray, the dearest test, so the scene keeps them few.
 """
 import numpy as np
 
@@ -15,8 +16,15 @@ def _prepare(scene):
     cache = getattr(scene, "_raycast_cache", None)
     if cache is not None:
         return cache
+    tilt = scene.box_tilt
+    tilted = np.zeros(len(scene.box_yaw), dtype=bool) if tilt is None else \
+        np.abs(tilt - np.eye(3)).reshape(len(tilt), 9).max(1) > 1e-12
     yaw = np.mod(scene.box_yaw, np.pi / 2)
-    aligned = (np.minimum(yaw, np.pi / 2 - yaw) < 1e-9)
+    aligned = (np.minimum(yaw, np.pi / 2 - yaw) < 1e-9) & ~tilted
+    yawed = ~aligned & ~tilted
+    c, s = np.cos(scene.box_yaw[tilted]), np.sin(scene.box_yaw[tilted])
+    rz = np.zeros((len(c), 3, 3))
+    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2] = c, -s, s, c, 1.0
     quarter = np.round(scene.box_yaw / (np.pi / 2)).astype(np.int64) % 2 == 1
     half = scene.box_half.copy()
     half[quarter & aligned] = half[quarter & aligned][:, [1, 0, 2]]
@@ -26,11 +34,16 @@ def _prepare(scene):
         "aa_lo": scene.box_center[aligned] - half[aligned],
         "aa_hi": scene.box_center[aligned] + half[aligned],
         "aa_r": np.linalg.norm(half[aligned], axis=1),
-        "yb_idx": np.nonzero(~aligned)[0],
-        "yb_c": scene.box_center[~aligned],
-        "yb_h": scene.box_half[~aligned],
-        "yb_yaw": scene.box_yaw[~aligned],
-        "yb_r": np.linalg.norm(scene.box_half[~aligned], axis=1),
+        "yb_idx": np.nonzero(yawed)[0],
+        "yb_c": scene.box_center[yawed],
+        "yb_h": scene.box_half[yawed],
+        "yb_yaw": scene.box_yaw[yawed],
+        "yb_r": np.linalg.norm(scene.box_half[yawed], axis=1),
+        "ob_idx": np.nonzero(tilted)[0],
+        "ob_c": scene.box_center[tilted],
+        "ob_h": scene.box_half[tilted],
+        "ob_rot": rz @ tilt[tilted] if tilt is not None else np.zeros((0, 3, 3)),  # world from box
+        "ob_r": np.linalg.norm(scene.box_half[tilted], axis=1),
         "cy_c": np.stack([cyl[:, 0], cyl[:, 1], (cyl[:, 3] + cyl[:, 4]) / 2], axis=1),
         "cy_r": np.hypot(cyl[:, 2], (cyl[:, 4] - cyl[:, 3]) / 2),
     }
@@ -104,14 +117,15 @@ def _cast_chunk(scene, cache, aa_c, origin, dirs, max_range):
     cos_half = float(np.min(dirs @ axis)) - 1e-6
     aa = _cull(aa_c, cache["aa_r"], origin, axis, cos_half, max_range)
     yb = _cull(cache["yb_c"], cache["yb_r"], origin, axis, cos_half, max_range)
+    ob = _cull(cache["ob_c"], cache["ob_r"], origin, axis, cos_half, max_range)
     cy = _cull(cache["cy_c"], cache["cy_r"], origin, axis, cos_half, max_range)
     d = dirs.astype(np.float32)
     d[np.abs(d) < 1e-12] = 1e-12  # no inf * 0
     R = len(d)
     rows = np.arange(R)
     inv = 1.0 / d
-    t_all = np.full((R, 3), np.inf, dtype=np.float32)   # best t per primitive class
-    j_all = np.zeros((R, 3), dtype=np.int64)
+    t_all = np.full((R, 4), np.inf, dtype=np.float32)   # best t per primitive class
+    j_all = np.zeros((R, 4), dtype=np.int64)
     aa_lo = (cache["aa_lo"][aa] - origin).astype(np.float32)
     aa_hi = (cache["aa_hi"][aa] - origin).astype(np.float32)
     if aa.size:
@@ -155,6 +169,17 @@ def _cast_chunk(scene, cache, aa_c, origin, dirs, max_range):
         j_all[:, 2] = np.argmin(t, axis=1)
         t_all[:, 2] = t[rows, j_all[:, 2]]
 
+    ob_rot = cache["ob_rot"][ob]
+    ob_o = np.einsum("pji,pj->pi", ob_rot, cache["ob_c"][ob] - origin)  # centres in the box frames
+    ob_lo = (ob_o - cache["ob_h"][ob]).astype(np.float32)
+    ob_hi = (ob_o + cache["ob_h"][ob]).astype(np.float32)
+    if ob.size:
+        dl = np.einsum("rj,pji->rpi", d, ob_rot.astype(np.float32))  # ray directions in the box frames
+        dl[np.abs(dl) < 1e-12] = 1e-12
+        t = _slab_t(ob_lo, ob_hi, (1.0 / dl[:, :, 0], 1.0 / dl[:, :, 1], 1.0 / dl[:, :, 2]))
+        j_all[:, 3] = np.argmin(t, axis=1)
+        t_all[:, 3] = t[rows, j_all[:, 3]]
+
     cls = np.argmin(t_all, axis=1)
     t_best = t_all[rows, cls].astype(np.float64)
     jb = j_all[rows, cls]
@@ -187,4 +212,10 @@ def _cast_chunk(scene, cache, aa_c, origin, dirs, max_range):
         n[:, 2] = np.where(on_side, 0.0, np.where(np.abs(q[:, 2] - cz1[j]) < np.abs(q[:, 2] - cz0[j]), 1.0, -1.0))
         normal[m] = n
         drop[m] = scene.cyl_dropout[cy[j]]
+    m = hit & (cls == 3)
+    if m.any():
+        rot = ob_rot[jb[m]]
+        nl = _box_normal(ob_lo[jb[m]], ob_hi[jb[m]], np.einsum("rji,rj->ri", rot, p[m]))
+        normal[m] = np.einsum("rij,rj->ri", rot, nl)
+        drop[m] = scene.box_dropout[cache["ob_idx"][ob[jb[m]]]]
     return t_best, normal, drop

@@ -1,9 +1,12 @@
-"""Synthetic indoor scenes built from analytic primitives (boxes, yawed boxes, vertical cylinders).
+"""Synthetic indoor scenes built from analytic primitives (boxes, yawed and tilted boxes, vertical cylinders).
 
 A scene is one to three rooms (rectangles or L-shapes, joined by doors) on a 5 cm grid:
 walls are boxes along the room boundaries, split around door and window openings, with
 floor/ceiling slabs and furniture-like solids (cabinets, tables, chairs, shelves, sofas,
-bins, lamps, pillars, clutter on top surfaces, pictures and radiators on the walls).
+bins, lamps, pillars, clutter on top surfaces, pictures and radiators on the walls). With ``tilt``
+> 0, surfaces off the room's axes as well: chair and sofa backs that lean back, boards leaning
+against walls, slabs (books, screens, frames) leaning on top surfaces, clutter lying askew on them
+and boxes and bags strewn askew on the floor.
 World frame: z up, floor at z = 0.
 """
 from dataclasses import dataclass
@@ -27,14 +30,17 @@ class Scene:
     room_id: np.ndarray      # (nx, ny) int, -1 outside
     blocked: np.ndarray      # (nx, ny) bool: wall or furniture footprint (walking obstacle)
     layout: str
+    box_tilt: np.ndarray = None  # (B, 3, 3) rotation applied before the yaw (None: no box is tilted)
 
 
 class _Builder:
-    def __init__(self):
-        self.boxes, self.cyls = [], []
+    def __init__(self, tilter=None):
+        self.boxes, self.cyls, self.tilts = [], [], []
+        self.tilter = tilter
 
-    def box(self, center, half, yaw=0.0, dropout=0.0):
+    def box(self, center, half, yaw=0.0, dropout=0.0, tilt=None):
         self.boxes.append((*center, *half, yaw, dropout))
+        self.tilts.append(np.eye(3) if tilt is None else tilt)
 
     def cyl(self, cx, cy, r, z0, z1, dropout=0.0):
         self.cyls.append((cx, cy, r, z0, z1, dropout))
@@ -42,6 +48,41 @@ class _Builder:
 
 def _snap(v):
     return np.round(np.asarray(v) / CELL) * CELL
+
+
+def _rotation(axis, angle):
+    """Rotation by ``angle`` (rad) about the unit ``axis`` (Rodrigues)."""
+    x, y, z = axis
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+
+
+class _Tilter:
+    """Where and how far the surfaces off the room's axes lean. It draws from a stream of its own, so a
+    scene with ``tilt`` > 0 is the scene of ``tilt`` = 0 (same rooms, furniture and clutter) plus the
+    leaning surfaces. ``tilt`` in [0, 1] scales how often each kind appears."""
+
+    def __init__(self, rng, tilt):
+        self.rng, self.p = rng, float(tilt)
+
+    def chance(self, share):
+        return self.rng.random() < share * self.p
+
+    def lean(self, center, half, angle_deg):
+        """A part standing on its bottom face leant back (towards local -y) about its bottom edge
+        by U(angle_deg): (centre, rotation)."""
+        a = np.radians(self.rng.uniform(*angle_deg))
+        rot = _rotation((1.0, 0.0, 0.0), a)
+        pivot = np.array([center[0], center[1] - half[1], center[2] - half[2]])
+        return pivot + rot @ np.array([0.0, half[1], half[2]]), rot
+
+    def askew(self, half, angle_deg):
+        """A random tilt about a horizontal axis and how far it lifts the lowest corner of a box with
+        ``half`` extents: (rotation, height of the centre above the supporting surface)."""
+        phi = self.rng.uniform(-np.pi, np.pi)
+        a = np.radians(self.rng.uniform(*angle_deg)) * (1 if self.rng.random() < 0.5 else -1)
+        rot = _rotation((np.cos(phi), np.sin(phi), 0.0), a)
+        return rot, float(np.abs(rot[2]) @ np.asarray(half))
 
 
 def _make_rects(rng, layout):
@@ -206,8 +247,8 @@ def _footprint(origin, shape, x, y, yaw, hx, hy, margin):
 
 
 # ---------------------------------------------------------------- furniture in local frames
-# Each maker returns (parts, hx, hy, surfaces): parts are ('box', (cx, cy, cz), (hx, hy, hz), yaw)
-# or ('cyl', (cx, cy), r, z0, z1); local -y is the back (placed against walls);
+# Each maker returns (parts, hx, hy, surfaces): parts are ('box', (cx, cy, cz), (hx, hy, hz), yaw[, 'back'])
+# or ('cyl', (cx, cy), r, z0, z1); local -y is the back (placed against walls); a 'back' may lean back;
 # surfaces are (cx, cy, z, hx, hy) rectangles that can carry clutter.
 
 def _cabinet(rng, height):
@@ -237,7 +278,7 @@ def _chair(rng, height):
     hs, seat_h, leg = rng.uniform(0.2, 0.26), rng.uniform(0.42, 0.5), rng.uniform(0.012, 0.025)
     back_h = rng.uniform(0.35, 0.5)
     parts = [("box", (0, 0, seat_h), (hs, hs, 0.025), 0.0),
-             ("box", (0, -hs + 0.02, seat_h + back_h / 2), (hs, 0.02, back_h / 2), 0.0)]
+             ("box", (0, -hs + 0.02, seat_h + back_h / 2), (hs, 0.02, back_h / 2), 0.0, "back")]
     for sx in (-1, 1):
         for sy in (-1, 1):
             parts.append(("box", (sx * (hs - leg), sy * (hs - leg), (seat_h - 0.025) / 2),
@@ -265,7 +306,7 @@ def _sofa(rng, height):
     hx, hy = rng.uniform(0.7, 1.2), rng.uniform(0.4, 0.5)
     seat, back, arm = rng.uniform(0.4, 0.48), rng.uniform(0.75, 0.95), rng.uniform(0.08, 0.15)
     parts = [("box", (0, 0.05, seat / 2), (hx, hy - 0.05, seat / 2), 0.0),
-             ("box", (0, -hy + 0.1, back / 2), (hx, 0.1, back / 2), 0.0)]
+             ("box", (0, -hy + 0.1, back / 2), (hx, 0.1, back / 2), 0.0, "back")]
     for sx in (-1, 1):
         parts.append(("box", (sx * (hx - arm), 0.05, (seat + 0.2) / 2), (arm, hy - 0.05, (seat + 0.2) / 2), 0.0))
     return parts, hx, hy, []
@@ -350,7 +391,10 @@ def _place_item(rng, b, maker, p_wall, room_rects, origin, free, blocked, height
         for p in parts:
             if p[0] == "box":
                 (lx, ly, lz), half, lyaw = p[1], p[2], p[3]
-                b.box((x + c * lx - s * ly, y + s * lx + c * ly, lz), half, yaw + lyaw, dark)
+                rot = None
+                if p[4:] == ("back",) and b.tilter is not None and b.tilter.chance(0.7):
+                    (lx, ly, lz), rot = b.tilter.lean((lx, ly, lz), half, (4.0, 18.0))
+                b.box((x + c * lx - s * ly, y + s * lx + c * ly, lz), half, yaw + lyaw, dark, rot)
             else:
                 (lx, ly), r, z0, z1 = p[1], p[2], p[3], p[4]
                 b.cyl(x + c * lx - s * ly, y + s * lx + c * ly, r, z0, z1, dark)
@@ -368,12 +412,90 @@ def _clutter(rng, b, x, y, z, hx, hy, yaw):
             half = (rng.uniform(0.02, min(0.18, hx)), rng.uniform(0.02, min(0.15, hy)), rng.uniform(0.01, 0.14))
             lx = rng.uniform(-hx + half[0], hx - half[0]) if hx > half[0] else 0.0
             ly = rng.uniform(-hy + half[1], hy - half[1]) if hy > half[1] else 0.0
-            b.box((x + c * lx - s * ly, y + s * lx + c * ly, z + half[2]), half,
-                  yaw + (rng.uniform(-0.6, 0.6) if rng.random() < 0.5 else 0.0))
+            rot, lift = None, half[2]
+            if b.tilter is not None and b.tilter.chance(0.5):
+                rot, lift = b.tilter.askew(half, (8.0, 60.0))
+            b.box((x + c * lx - s * ly, y + s * lx + c * ly, z + lift), half,
+                  yaw + (rng.uniform(-0.6, 0.6) if rng.random() < 0.5 else 0.0), tilt=rot)
         else:
             r = rng.uniform(0.025, 0.07)
             lx, ly = rng.uniform(-hx + r, hx - r) if hx > r else 0.0, rng.uniform(-hy + r, hy - r) if hy > r else 0.0
             b.cyl(x + c * lx - s * ly, y + s * lx + c * ly, r, z, z + rng.uniform(0.06, 0.3))
+    if b.tilter is not None and b.tilter.chance(0.5):
+        _leaning_slab(b.tilter, b, x, y, z, hx, hy, yaw)
+
+
+def _leaning_slab(t, b, x, y, z, hx, hy, yaw):
+    """A thin slab (book, screen, picture frame) standing on a top surface, leant back."""
+    half = (min(hx, t.rng.uniform(0.06, 0.3)), t.rng.uniform(0.005, 0.02), t.rng.uniform(0.08, 0.22))
+    lx = t.rng.uniform(-hx + half[0], hx - half[0]) if hx > half[0] else 0.0
+    ly = t.rng.uniform(-hy + half[1], hy - half[1]) if hy > half[1] else 0.0
+    syaw = yaw + np.pi * int(t.rng.integers(0, 2)) + t.rng.normal(0.0, 0.3)
+    (ox, oy, oz), rot = t.lean((0.0, 0.0, half[2]), half, (5.0, 30.0))
+    c, s = np.cos(yaw), np.sin(yaw)
+    cs, ss = np.cos(syaw), np.sin(syaw)
+    b.box((x + c * lx - s * ly + cs * ox - ss * oy, y + s * lx + c * ly + ss * ox + cs * oy, z + oz), half, syaw,
+          tilt=rot)
+
+
+def _strewn_boxes(t, b, rects, origin, free, blocked):
+    """Boxes, bags and cases lying askew on the floor, where the furniture leaves room."""
+    for x0, y0, x1, y1, _rid in rects:
+        if x1 - x0 < 1.0 or y1 - y0 < 1.0:
+            continue
+        for _ in range(int(t.rng.poisson(t.p * 1.0 * (x1 - x0) * (y1 - y0)))):
+            half = (t.rng.uniform(0.06, 0.3), t.rng.uniform(0.05, 0.22), t.rng.uniform(0.03, 0.2))
+            yaw = t.rng.uniform(-np.pi, np.pi)
+            rot, lift = t.askew(half, (10.0, 70.0))
+            r = float(np.hypot(half[0], half[1]))
+            for _ in range(6):
+                x, y = t.rng.uniform(x0 + 0.3, x1 - 0.3), t.rng.uniform(y0 + 0.3, y1 - 0.3)
+                win, inside = _footprint(origin, free.shape, x, y, 0.0, r, r, 0.02)
+                if win is not None and inside.any() and free[win][inside].all():
+                    free[win] &= ~inside
+                    blocked[win] |= inside
+                    b.box((x, y, lift), half, yaw, tilt=rot)
+                    break
+
+
+def _leaning_boards(t, b, walls, origin, free, blocked, height):
+    """Boards, mirrors and frames standing on the floor, their tops leant against a wall, where the
+    furniture leaves room (a few tries each)."""
+    for axis, fixed, s0, s1, ida, idb, holes in walls:
+        length = s1 - s0
+        for side, rid in ((-1, ida), (1, idb)):
+            if rid < 0:
+                continue
+            for _ in range(int(t.rng.poisson(t.p * length / 5.0))):
+                w, h, depth = t.rng.uniform(0.3, 1.2), t.rng.uniform(0.4, min(1.8, height - 0.3)), t.rng.uniform(0.01, 0.04)
+                a = np.radians(t.rng.uniform(5.0, 25.0))
+                for _ in range(6 if length > w + 0.3 else 0):
+                    mid = t.rng.uniform(s0 + w / 2 + 0.1, s1 - w / 2 - 0.1)
+                    if not any(zb == 0.0 and s0 + h0 - w / 2 - 0.1 < mid < s0 + h1 + w / 2 + 0.1 for h0, h1, zb, _ in holes) \
+                            and _place_board(b, axis, fixed, side, mid, w, h, depth, a, origin, free, blocked):
+                        break
+
+
+def _place_board(b, axis, fixed, side, mid, w, h, depth, a, origin, free, blocked):
+    """One board of width ``w``, height ``h``, thickness ``depth`` leant by ``a`` (rad) against the wall
+    at ``fixed`` on its ``side``, centred at ``mid`` along it; False where the floor is taken."""
+    e_u = np.zeros(3); e_u[axis] = side  # from the wall into the room
+    e_v = np.zeros(3); e_v[1 - axis] = 1.0
+    e_w = np.array([0.0, 0.0, 1.0])
+    # the floor it covers, from clear of the wall's own cells to 2 cm beyond its foot
+    u0, u1 = WALL_T / 2 + 0.01, WALL_T / 2 + h * np.sin(a) + depth + 0.02
+    foot = fixed * np.eye(3)[axis] + mid * e_v + (u0 + u1) / 2 * e_u
+    hxy = ((u1 - u0) / 2, w / 2) if axis == 0 else (w / 2, (u1 - u0) / 2)
+    win, inside = _footprint(origin, free.shape, foot[0], foot[1], 0.0, *hxy, 0.0)
+    if win is None or not inside.any() or not free[win][inside].all():
+        return False
+    free[win] &= ~inside
+    blocked[win] |= inside
+    bx, bz = np.cos(a) * e_u + np.sin(a) * e_w, -np.sin(a) * e_u + np.cos(a) * e_w
+    u = WALL_T / 2 + h / 2 * np.sin(a) + depth / 2 * np.cos(a)
+    center = fixed * np.eye(3)[axis] + mid * e_v + u * e_u + (h / 2 * np.cos(a) + depth / 2 * np.sin(a)) * e_w
+    b.box(center, (depth / 2, w / 2, h / 2), 0.0, tilt=np.stack([bx, np.cross(bz, bx), bz], axis=1))
+    return True
 
 
 def _wall_items(rng, b, walls, origin, room_id, height):
@@ -407,16 +529,21 @@ def _wall_box(b, axis, face, side, mid, width, depth, z0, z1):
         b.box((mid, off, (z0 + z1) / 2), (width / 2, depth / 2, (z1 - z0) / 2))
 
 
-def generate_scene(rng, layout=None, height=None, furniture_density=None):
+def generate_scene(rng, layout=None, height=None, furniture_density=None, tilt=0.0, tilt_rng=None):
     """Random scene. ``layout`` in rect, L, two_rooms, three_rooms (random if None);
     ``height`` ceiling (U(2.4, 3.2) if None); ``furniture_density`` items per m^2
-    (U(0.35, 0.7) if None)."""
+    (U(0.35, 0.7) if None); ``tilt`` in [0, 1] how often surfaces lean off the room's axes, drawn
+    from ``tilt_rng`` (0: none, and the scene of earlier versions)."""
+    if isinstance(tilt, bool) or not isinstance(tilt, (int, float)) or not 0.0 <= tilt <= 1.0:
+        raise ValueError(f"tilt must be a number in [0, 1], got {tilt!r}")
+    if tilt > 0 and tilt_rng is None:
+        raise ValueError("tilt > 0 needs a tilt_rng")
     if layout is None:
         layout = ["rect", "L", "two_rooms", "three_rooms"][int(rng.choice(4, p=[0.35, 0.25, 0.25, 0.15]))]
     height = float(rng.uniform(2.4, 3.2) if height is None else height)
     density = float(rng.uniform(0.35, 0.7) if furniture_density is None else furniture_density)
     rects, origin, grid = _rasterise(_make_rects(rng, layout))
-    b = _Builder()
+    b = _Builder(_Tilter(tilt_rng, tilt) if tilt > 0 else None)
     for x0, y0, x1, y1, _ in rects:
         b.box(((x0 + x1) / 2, (y0 + y1) / 2, -0.05), ((x1 - x0) / 2, (y1 - y0) / 2, 0.05))
         b.box(((x0 + x1) / 2, (y0 + y1) / 2, height + 0.05), ((x1 - x0) / 2, (y1 - y0) / 2, 0.05))
@@ -449,8 +576,12 @@ def generate_scene(rng, layout=None, height=None, furniture_density=None):
             r = rng.uniform(0.1, 0.3)
             b.cyl(rng.uniform(x0 + 0.5, x1 - 0.5), rng.uniform(y0 + 0.5, y1 - 0.5), r,
                   height - rng.uniform(0.05, 0.6), height)
+    if b.tilter is not None:  # after the furniture, so that it stands where it does without them
+        _leaning_boards(b.tilter, b, walls, origin, free, blocked, height)
+        _strewn_boxes(b.tilter, b, rects, origin, free, blocked)
     boxes = np.array(b.boxes, dtype=np.float64).reshape(-1, 8)
     cyls = np.array(b.cyls, dtype=np.float64).reshape(-1, 6)
     return Scene(box_center=boxes[:, 0:3], box_half=boxes[:, 3:6], box_yaw=boxes[:, 6],
                  box_dropout=boxes[:, 7], cyl=cyls[:, :5], cyl_dropout=cyls[:, 5], height=height,
-                 origin=origin, room_id=grid, blocked=blocked | ~inside, layout=layout)
+                 origin=origin, room_id=grid, blocked=blocked | ~inside, layout=layout,
+                 box_tilt=np.array(b.tilts).reshape(-1, 3, 3) if b.tilter is not None else None)

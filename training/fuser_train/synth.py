@@ -21,6 +21,10 @@ Settings (all optional; ``None`` = randomised from the seed):
                   the fixed value). The real RGB-D sets have almost no returns beyond 3.5 m
                   (bench/scan_stats.py); (2.5, 3.5) makes such short-range scans.
   noise_scale     multiplier of the Kinect axial noise model (U(0.8, 1.3)).
+  tilt            in [0, 1]: how often surfaces lean off the room's axes (chair and sofa backs,
+                  boards against walls, slabs on tables, clutter askew; scene.py), drawn from a
+                  stream of its own: the rooms and furniture are those of tilt 0, the walk avoids
+                  the boards (default 0: none, as before).
   ideal           True: exact depth, no dropouts, no flying pixels (default False).
   adjacent_overlap  (lo, hi) target view overlap of consecutive frames for video/loop
                   (default (0.35, 0.85), estimated on coarse renders).
@@ -57,7 +61,7 @@ from .trajectory import DT, camera_trajectory, scanning_trajectory
 MODES = ("video", "loop", "sparse", "scan")
 SETTINGS = ("mode", "layout", "height", "furniture_density", "stride", "max_range", "noise_scale",
             "ideal", "adjacent_overlap", "frame_gap", "fragment_frames", "fragment_span", "max_points",
-            "world_frame")
+            "world_frame", "tilt")
 FRAGMENT_VOXEL = 0.01  # m; fused fragments are averaged on this grid
 # Fewer points than this and a scan is re-drawn from a nearby frame: a sensor facing a wall from
 # closer than its minimum range returns (almost) nothing, and no method can place such a scan.
@@ -267,7 +271,9 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
         raise ValueError(f"frame_gap must be (lo, hi) seconds with 0 < lo <= hi <= 10, got {gap}")
     fragment = _fragment_range(settings)
     max_range = None if settings.get("max_range") is None else _max_range(seed, settings["max_range"])
-    scene = generate_scene(rng, settings.get("layout"), settings.get("height"), settings.get("furniture_density"))
+    tilt = settings.get("tilt") or 0.0
+    scene = generate_scene(rng, settings.get("layout"), settings.get("height"), settings.get("furniture_density"),
+                           tilt=tilt, tilt_rng=np.random.default_rng([int(seed), 0x7117]))
     sensor = DepthSensor.random(rng, stride=settings.get("stride") or 4, max_range=max_range,
                                 noise_scale=settings.get("noise_scale"))
     duration = {"video": 4.0, "loop": 2.5, "sparse": 6.0, "scan": 4.0}[mode] * num_scans + 6.0
@@ -300,7 +306,7 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
                 "ceiling_height": round(scene.height, 3), "frames_time_s": [round(float(f) * DT, 2) for f in frames],
                 "sensor": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in vars(sensor).items()},
                 "ideal": ideal, "max_points": max_points, "world_frame": world_frame,
-                "max_range": settings.get("max_range"),
+                "max_range": settings.get("max_range"), "tilt": tilt,
                 "adjacent_overlap": [lo, hi], "frame_gap": None if gap is None else list(gap),
                 "fragment_frames": None if fragment is None else list(fragment[0]),
                 "fragment_span": None if fragment is None else list(fragment[1]), "boxes": int(len(scene.box_center)),
@@ -380,6 +386,7 @@ def source_markdown(seq):
               f" --fragment-span {m['fragment_span'][0]} {m['fragment_span'][1]}" if m['fragment_frames'] else "") +
              (" --max-range {0} {1}".format(*(m['max_range'] if isinstance(m['max_range'], (list, tuple))
                                                else (m['max_range'],) * 2)) if m.get('max_range') is not None else "") +
+             (f" --tilt {m['tilt']}" if m.get('tilt') else "") +
              (" --ideal" if m['ideal'] else "") +
              (f" --max-points {m['max_points']}" if m['max_points'] else "") + "` (pcl_fuser).",
              "- License: same as pcl_fuser (generated data).",
@@ -414,13 +421,15 @@ def _main(argv=None):
                     help="seconds of trajectory each fragment covers (default 1 2)")
     ap.add_argument("--max-range", type=float, nargs=2, metavar=("LO", "HI"),
                     help="sensor range limit (m) drawn from LO..HI (default 3.5..5.0 from the seed)")
+    ap.add_argument("--tilt", type=float, help="0..1: how often surfaces lean off the room's axes (default 0)")
     ap.add_argument("--ideal", action="store_true", help="no noise or dropouts")
     ap.add_argument("--stats", action="store_true", help="print per-pair overlap (GT poses, 5 cm)")
     args = ap.parse_args(argv)
     settings = {k: v for k, v in (("mode", args.mode), ("layout", args.layout), ("stride", args.stride),
                                   ("max_points", args.max_points), ("frame_gap", args.frame_gap),
                                   ("fragment_frames", args.fragment_frames),
-                                  ("fragment_span", args.fragment_span), ("max_range", args.max_range))
+                                  ("fragment_span", args.fragment_span), ("max_range", args.max_range),
+                                  ("tilt", args.tilt))
                 if v is not None}
     if args.ideal:
         settings["ideal"] = True
