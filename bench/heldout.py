@@ -2,7 +2,7 @@
 """Held-out synthetic sequences: the FUSER methods of one or more model folders, side by side.
 
     bench/heldout.py --models DIR[,DIR...] [--methods fuser,fuser+icp,fuser-df]
-                     [--set rooms|fresh|fragments|near | --seeds 900000200-900000209 [--scans 8] [--synth-args "ARGS"]]
+                     [--set rooms|fresh|fragments|near|cluttered | --seeds 900000200-900000209 [--scans 8] [--synth-args "ARGS"]]
                      [--build DIR] [--threads N] [--align-args "ARGS"] [--out FILE]
 
 Each DIR holds fuser_small_prior.safetensors and, for fuser-df, fuser_small_surrogate.safetensors
@@ -10,7 +10,7 @@ Each DIR holds fuser_small_prior.safetensors and, for fuser-df, fuser_small_surr
 fuser_train.synth --seed S --scans N (never seen in training, which uses seeds < 10^6), generated
 once under --work; --synth-args adds generator options (e.g. "--mode scan --frame-gap 1.0 2.5
 --fragment-frames 8 20" for fused fragments like 3DMatch's); --align-args adds fuser_align options
-to every run (e.g. "--steps 3" to compare FUSER-DF step counts). --set names one of the four
+to every run (e.g. "--steps 3" to compare FUSER-DF step counts). --set names one of the
 held-out sets a ship decision is measured on (SETS below: 30 sequences each) instead of
 --seeds / --scans / --synth-args. Every run is fuser_align, scored by
 fuser_eval; the table gives, per model and method, the mean over sequences of RR, median RE and TE,
@@ -41,12 +41,14 @@ PRIOR, SURROGATE = "fuser_small_prior.safetensors", "fuser_small_surrogate.safet
 SCANS = 8
 # The held-out sets of the ship decisions since session 44: two sets of single-frame rooms (so
 # that a decision is not tuned to one) and fused fragments like 3DMatch's; since session 47 also
-# rooms seen by a short-range sensor, as the real RGB-D sets are (bench/scan_stats.py).
+# rooms seen by a short-range sensor, as the real RGB-D sets are (bench/scan_stats.py); since session
+# 48 rooms cluttered with surfaces off their axes (synth --tilt 1), as real rooms are more than tilt-0 ones.
 SETS = {
     "rooms": ("900000200-900000229", 8, ""),
     "fresh": ("900000300-900000329", 8, ""),
     "fragments": ("900000400-900000429", 6, "--mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20"),
     "near": ("900000500-900000529", 8, "--max-range 2.5 3.5"),
+    "cluttered": ("900000600-900000629", 8, "--tilt 1"),
 }
 
 

@@ -95,14 +95,15 @@ def test_heldout_generator_options_get_their_own_sequences(tmp_path):
 
 
 def test_heldout_named_sets_fix_the_sequences(tmp_path, monkeypatch):
-    """--set: the three held-out sets of the ship decisions, by name; mixing a set with its own
+    """--set: the held-out sets of the ship decisions, by name (30 sequences each, no seed in two); mixing a set with its own
     --seeds / --scans / --synth-args is refused by name, an unknown set too."""
     monkeypatch.syspath_prepend(str(ROOT / "bench"))
     import heldout
     assert heldout.SETS["fragments"] == ("900000400-900000429", 6,
                                          "--mode scan --frame-gap 1.0 2.5 --fragment-frames 8 20")
     assert len(heldout.parse_seeds(heldout.SETS["rooms"][0])) == 30
-    assert not set(heldout.parse_seeds(heldout.SETS["rooms"][0])) & set(heldout.parse_seeds(heldout.SETS["fresh"][0]))
+    seeds = [set(heldout.parse_seeds(v[0])) for v in heldout.SETS.values()]
+    assert all(len(a) == 30 for a in seeds) and len(set().union(*seeds)) == 30 * len(seeds)  # disjoint sets
     cmd = ["/usr/bin/python3", str(ROOT / "bench" / "heldout.py"), "--build", str(BIN), "--work", str(tmp_path)]
     for extra, says in ((["--set", "fragments", "--scans", "3"], "--set fragments fixes the sequences; drop --scans"),
                         (["--set", "rooms", "--seeds", "1"], "drop --seeds"),
