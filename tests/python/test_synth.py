@@ -236,6 +236,10 @@ def test_settings_preset_is_its_mixture():
     gen = settings_generator("lineage_near")
     ranges = [gen(s, 1).meta["sensor"]["max_range"] for s in range(10)]
     assert any(r <= 3.5 for r in ranges) and any(r > 3.5 for r in ranges), ranges
+    cluttered = SETTINGS_PRESETS["lineage_cluttered"]
+    assert sum(e["weight"] for e in cluttered) == pytest.approx(1.0)
+    assert sum(e["weight"] for e in cluttered if e.get("tilt") == 1.0) == pytest.approx(0.5)
+    assert sum(e["weight"] for e in cluttered if e.get("max_range")) == pytest.approx(0.3)
 
 
 def test_settings_mixture_validation():

@@ -319,14 +319,19 @@ def generate_sequence(seed: int, num_scans: int, **settings) -> Sequence:
 # RGB-D frames, and hand-held scan sequences with short and long frame gaps. "lineage_near" (session
 # 47) gives 30% of each of them a short-range sensor (2.5-3.5 m), as the real RGB-D sets have:
 # plain FUSER loses 7 RR points on held-out rooms whose scans are cut at 3.5 m.
+# "lineage_cluttered" (session 48) gives half of lineage_near's sequences rooms with leaning and
+# strewn surfaces (tilt 1), which real rooms have more of than tilt-0 ones (bench/scan_stats.py).
 _LINEAGE = [{"weight": 0.45},
             {"mode": "video", "adjacent_overlap": [0.8, 0.97], "weight": 0.1},
             {"mode": "scan", "frame_gap": [0.1, 0.5], "weight": 0.2},
             {"mode": "scan", "frame_gap": [0.3, 2.0], "weight": 0.25}]
+_LINEAGE_NEAR = [dict(e, weight=0.7 * e["weight"]) for e in _LINEAGE] \
+    + [dict(e, max_range=[2.5, 3.5], weight=0.3 * e["weight"]) for e in _LINEAGE]
 SETTINGS_PRESETS = {
     "lineage": _LINEAGE,
-    "lineage_near": [dict(e, weight=0.7 * e["weight"]) for e in _LINEAGE]
-                    + [dict(e, max_range=[2.5, 3.5], weight=0.3 * e["weight"]) for e in _LINEAGE],
+    "lineage_near": _LINEAGE_NEAR,
+    "lineage_cluttered": [dict(e, weight=0.5 * e["weight"]) for e in _LINEAGE_NEAR]
+                         + [dict(e, tilt=1.0, weight=0.5 * e["weight"]) for e in _LINEAGE_NEAR],
 }
 
 
