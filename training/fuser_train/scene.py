@@ -246,6 +246,17 @@ def _footprint(origin, shape, x, y, yaw, hx, hy, margin):
     return (slice(i0, i1), slice(j0, j1)), inside
 
 
+def _claim(origin, free, blocked, x, y, yaw, hx, hy, margin):
+    """Take the floor under a yawed rectangle for an item if all of it is free: True, and the cells
+    are no longer free and are walking obstacles; False (nothing changed) where any is taken."""
+    win, inside = _footprint(origin, free.shape, x, y, yaw, hx, hy, margin)
+    if win is None or not inside.any() or not free[win][inside].all():
+        return False
+    free[win] &= ~inside
+    blocked[win] |= inside
+    return True
+
+
 # ---------------------------------------------------------------- furniture in local frames
 # Each maker returns (parts, hx, hy, surfaces): parts are ('box', (cx, cy, cz), (hx, hy, hz), yaw[, 'back'])
 # or ('cyl', (cx, cy), r, z0, z1); local -y is the back (placed against walls); a 'back' may lean back;
@@ -382,11 +393,8 @@ def _place_item(rng, b, maker, p_wall, room_rects, origin, free, blocked, height
                 continue
             x, y = rng.uniform(x0 + 0.3, x1 - 0.3), rng.uniform(y0 + 0.3, y1 - 0.3)
             yaw = rng.uniform(-np.pi, np.pi) if rng.random() < 0.6 else np.pi / 2 * int(rng.integers(0, 4))
-        win, inside = _footprint(origin, free.shape, x, y, yaw, hx, hy, 0.03)
-        if win is None or not inside.any() or not free[win][inside].all():
+        if not _claim(origin, free, blocked, x, y, yaw, hx, hy, 0.03):
             continue
-        free[win] &= ~inside
-        blocked[win] |= inside
         c, s = np.cos(yaw), np.sin(yaw)
         for p in parts:
             if p[0] == "box":
@@ -443,17 +451,14 @@ def _strewn_boxes(t, b, rects, origin, free, blocked):
     for x0, y0, x1, y1, _rid in rects:
         if x1 - x0 < 1.0 or y1 - y0 < 1.0:
             continue
-        for _ in range(int(t.rng.poisson(t.p * 1.0 * (x1 - x0) * (y1 - y0)))):
+        for _ in range(int(t.rng.poisson(t.p * (x1 - x0) * (y1 - y0)))):
             half = (t.rng.uniform(0.06, 0.3), t.rng.uniform(0.05, 0.22), t.rng.uniform(0.03, 0.2))
             yaw = t.rng.uniform(-np.pi, np.pi)
             rot, lift = t.askew(half, (10.0, 70.0))
             r = float(np.hypot(half[0], half[1]))
             for _ in range(6):
                 x, y = t.rng.uniform(x0 + 0.3, x1 - 0.3), t.rng.uniform(y0 + 0.3, y1 - 0.3)
-                win, inside = _footprint(origin, free.shape, x, y, 0.0, r, r, 0.02)
-                if win is not None and inside.any() and free[win][inside].all():
-                    free[win] &= ~inside
-                    blocked[win] |= inside
+                if _claim(origin, free, blocked, x, y, 0.0, r, r, 0.02):
                     b.box((x, y, lift), half, yaw, tilt=rot)
                     break
 
@@ -486,11 +491,8 @@ def _place_board(b, axis, fixed, side, mid, w, h, depth, a, origin, free, blocke
     u0, u1 = WALL_T / 2 + 0.01, WALL_T / 2 + h * np.sin(a) + depth + 0.02
     foot = fixed * np.eye(3)[axis] + mid * e_v + (u0 + u1) / 2 * e_u
     hxy = ((u1 - u0) / 2, w / 2) if axis == 0 else (w / 2, (u1 - u0) / 2)
-    win, inside = _footprint(origin, free.shape, foot[0], foot[1], 0.0, *hxy, 0.0)
-    if win is None or not inside.any() or not free[win][inside].all():
+    if not _claim(origin, free, blocked, foot[0], foot[1], 0.0, *hxy, 0.0):
         return False
-    free[win] &= ~inside
-    blocked[win] |= inside
     bx, bz = np.cos(a) * e_u + np.sin(a) * e_w, -np.sin(a) * e_u + np.cos(a) * e_w
     u = WALL_T / 2 + h / 2 * np.sin(a) + depth / 2 * np.cos(a)
     center = fixed * np.eye(3)[axis] + mid * e_v + u * e_u + (h / 2 * np.cos(a) + depth / 2 * np.sin(a)) * e_w
